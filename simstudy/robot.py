@@ -13,9 +13,9 @@ site-transmission actuators on the EE site, ``position`` actuators holding the E
 integrated velocity command (x, y) and at the game height (z) and the tool pointing down
 (three rotations), plus ``velocity`` actuators with the commanded velocity as feed-forward
 damping. Gravity compensation is on for every body. The 125 Hz command (from
-:func:`simstudy.game.command_chunk`) is held for the 4 physics steps of each 8 ms cycle, and the
-position reference is its integral, so the arm follows the integrated command (within about
-1 mm; ``tests/simstudy/test_robot.py`` holds it under 2 mm).
+:func:`simstudy.game.command_chunk`) is applied for one 8 ms physics step per cycle, and the
+position reference is its integral, so the arm follows the integrated command (median lag
+0.05 mm, worst about 1.6 mm at wall stops; ``tests/simstudy/test_robot.py`` holds it under 2 mm).
 
 A reset puts the arm at rest at the start position by inverse kinematics (the original's PI
 reset loop moves it there; its path is not logged).
@@ -42,9 +42,12 @@ HOME_Q = np.array([-0.38386, -1.36373, 2.20127, -2.40834, -1.5708, -0.38386])
 """A configuration with the tool pointing down (used to fix the tool orientation and as the IK
 starting point)."""
 
-KP, KV = 20_000.0, 490.0  # translation: N/m, N s/m (about critical for ~3 kg at the EE)
+KP, KV = 60_000.0, 1_000.0  # translation: N/m, N s/m (damping ratio about 1.2 for ~3 kg)
 KP_ROT, KV_ROT = 400.0, 8.0  # rotation: N m/rad, N m s/rad
-SUBSTEPS = 4  # 2 ms physics steps per 8 ms command cycle
+SUBSTEPS = 1
+"""Physics steps per 8 ms command cycle. One 8 ms step (implicit-in-velocity integration, so the
+stiff velocity loop stays stable) tracks as closely as four 2 ms steps did with softer gains
+(worst lag 1.6 mm against 1.5 mm over 24,000 random decisions) at a quarter of the cost."""
 
 
 def ur3_urdf_path() -> Path:

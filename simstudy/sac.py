@@ -106,20 +106,27 @@ _PAD = 32
 
 
 class _Stack:
-    """Parameters of an MLP for N agents: a list of (W [N,in,out], b [N,1,out]) leaf tensors."""
+    """Parameters of an MLP for N agents: a list of (W [N,out,in], b [N,out,1]) leaf tensors.
+
+    Activations are stored feature-major, ``x: [N, features, batch]``, and a layer is
+    ``W @ x + b``: the long batch axis is then the GEMM's contiguous output dimension, which on
+    a CPU is several times faster for the 3-action and 1-value heads than ``x @ W`` (the
+    batch as the rows of a 3-column output).
+    """
 
     def __init__(self, sizes: list[tuple[int, int]], rngs: list[np.random.Generator],
                  dtype: torch.dtype) -> None:
         self.layers = []
         for fan_in, fan_out in sizes:
-            w = torch.tensor(_xavier(rngs, fan_in, fan_out), dtype=dtype, requires_grad=True)
+            w = torch.tensor(_xavier(rngs, fan_in, fan_out).transpose(0, 2, 1).copy(),
+                             dtype=dtype, requires_grad=True)
             # Biases are stored padded to 32 entries per agent (only the first fan_out are used)
             # so that every agent's block of every parameter is a whole number of SIMD vectors:
             # element-wise kernels (Adam, Polyak) then treat an agent's numbers the same way
             # whatever N is; a 3-entry bias would fall in the vector body for one N and in the
             # scalar tail for another, which differs in the last bit (fused multiply-add).
-            b = torch.zeros((len(rngs), 1, _PAD * math.ceil(fan_out / _PAD)), dtype=dtype)
-            b[..., :fan_out] = 0.01
+            b = torch.zeros((len(rngs), _PAD * math.ceil(fan_out / _PAD), 1), dtype=dtype)
+            b[:, :fan_out] = 0.01
             b.requires_grad_(True)
             self.layers.append((w, b))
 
@@ -129,7 +136,7 @@ class _Stack:
 
 def _linear(x: torch.Tensor, layer: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
     w, b = layer
-    return torch.baddbmm(b[..., : w.shape[-1]], x, w)
+    return torch.baddbmm(b[:, : w.shape[1]], w, x)
 
 
 class DiscreteSAC:
@@ -181,7 +188,7 @@ class DiscreteSAC:
     def _policy(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         x = self.act_fn(_linear(obs, self.actor.layers[0]))
         x = self.act_fn(_linear(x, self.actor.layers[1]))
-        logp = torch.log_softmax(_linear(x, self.actor.layers[2]), -1)
+        logp = torch.log_softmax(_linear(x, self.actor.layers[2]), 1)
         return logp.exp(), logp
 
     def _q(self, net: _Stack, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -190,7 +197,7 @@ class DiscreteSAC:
         x = self.act_fn(_linear(x, net.layers[1]))
         adv = _linear(x, net.layers[2])
         if self.cfg.dueling:
-            q = _linear(x, net.layers[3]) + adv - adv.mean(-1, keepdim=True)
+            q = _linear(x, net.layers[3]) + adv - adv.mean(1, keepdim=True)
         else:
             q = adv
         return q[: self.n], q[self.n :]
@@ -198,8 +205,8 @@ class DiscreteSAC:
     def probabilities(self, obs: np.ndarray) -> np.ndarray:
         """Action probabilities of every agent for its own state, ``obs: [N, obs_dim]``."""
         with torch.no_grad():
-            p, _ = self._policy(torch.as_tensor(obs, dtype=self.dtype)[:, None, :])
-        return p[:, 0].to(torch.float64).numpy()
+            p, _ = self._policy(torch.as_tensor(obs, dtype=self.dtype)[:, :, None])
+        return p[:, :, 0].to(torch.float64).numpy()
 
     def sample_actions(self, obs: np.ndarray, agents: np.ndarray,
                        rngs: list[np.random.Generator]) -> np.ndarray:
@@ -222,20 +229,23 @@ class DiscreteSAC:
         if np.any(sizes == 0):
             raise ValueError("every agent needs at least one transition before training")
         sums = torch.zeros(4, self.n, dtype=torch.float64)
-        agent_ix = torch.arange(self.n)[:, None]
+        n, m, width = data.shape
+        rows = data.reshape(n * m, width)  # agent i's transitions are rows i*m .. i*m + m-1
+        first_row = np.arange(n)[:, None] * m
         d = self.cfg.obs_dim
+        bs = self.cfg.batch_size
         logged = min(updates, 100)  # the session's statistics: means over its last 100 updates
         done_updates = 0
         while done_updates < updates:
             k = min(chunk, updates - done_updates)
-            idx = torch.from_numpy(np.stack([
-                r.integers(0, int(s), size=(k, self.cfg.batch_size))
-                for r, s in zip(self.rngs, sizes, strict=True)
-            ], axis=1))  # [k, N, B]
+            idx = np.stack([r.integers(0, int(s), size=(k, bs))
+                            for r, s in zip(self.rngs, sizes, strict=True)], axis=1)  # [k, N, B]
+            flat_idx = torch.from_numpy((idx + first_row).reshape(k, n * bs))
             for j in range(k):
-                b = data[agent_ix, idx[j]]
-                stats = self._update(b[..., :d], b[..., d].long(), b[..., d + 1],
-                                     b[..., d + 2 : 2 * d + 2], b[..., 2 * d + 2])
+                b = rows.index_select(0, flat_idx[j]).view(n, bs, width)
+                b = b.transpose(1, 2).contiguous()  # [N, 11, B]
+                stats = self._update(b[:, :d], b[:, d].long(), b[:, d + 1],
+                                     b[:, d + 2 : 2 * d + 2], b[:, 2 * d + 2])
                 if done_updates + j >= updates - logged:
                     sums += stats
             done_updates += k
@@ -244,21 +254,18 @@ class DiscreteSAC:
 
     def _update(self, obs: torch.Tensor, action: torch.Tensor, reward: torch.Tensor,
                 next_obs: torch.Tensor, done: torch.Tensor) -> torch.Tensor:
+        """One update of every agent; states ``[N, obs_dim, B]``, the rest ``[N, B]``."""
         cfg = self.cfg
         alpha = self.log_alpha.detach().exp()[:, None]  # [N, 1]
         # CRITIC training
-        # one actor pass over s and s' (the s' half is only used without gradient)
-        p_all, logp_all = self._policy(torch.cat([obs, next_obs], 1))
-        b = obs.shape[1]
-        p, logp = p_all[:, :b], logp_all[:, :b]
         with torch.no_grad():
-            next_p, next_logp = p_all[:, b:].detach(), logp_all[:, b:].detach()
+            next_p, next_logp = self._policy(next_obs)  # [N, A, B]
             q1_t, q2_t = self._q(self.target, next_obs)
-            soft_v = (next_p * (torch.min(q1_t, q2_t) - alpha[..., None] * next_logp)).sum(-1)
+            soft_v = (next_p * (torch.min(q1_t, q2_t) - alpha[..., None] * next_logp)).sum(1)
             y = reward + cfg.gamma * (1.0 - done) * soft_v
         q1, q2 = self._q(self.critic, obs)
-        a = action[..., None]
-        q1_a, q2_a = q1.gather(-1, a)[..., 0], q2.gather(-1, a)[..., 0]
+        a = action[:, None, :]
+        q1_a, q2_a = q1.gather(1, a)[:, 0], q2.gather(1, a)[:, 0]
         critic_loss = ((q1_a - y) ** 2).mean(-1) + ((q2_a - y) ** 2).mean(-1)  # [N]
         if cfg.update_order == "sequential":
             self.critic_opt.zero_grad(set_to_none=True)
@@ -267,9 +274,10 @@ class DiscreteSAC:
             with torch.no_grad():
                 q1, q2 = self._q(self.critic, obs)
         # ACTOR training (Q detached: the original's gradient, without its in-place error)
+        p, logp = self._policy(obs)
         min_q = torch.min(q1, q2).detach()
-        actor_loss = (p * (alpha[..., None] * logp - min_q)).sum(-1).mean(-1)  # [N]
-        entropy = -(p * logp).sum(-1)  # [N, B]
+        actor_loss = (p * (alpha[..., None] * logp - min_q)).sum(1).mean(-1)  # [N]
+        entropy = -(p * logp).sum(1)  # [N, B]
         # TEMPERATURE training
         alpha_loss = -(self.log_alpha * (cfg.entropy_target - entropy.detach()).mean(-1))
         if cfg.update_order == "joint":
