@@ -1,59 +1,157 @@
-"""Questionnaire answers of simulated participants, written as survey-tool CSV exports.
+"""Questionnaire answers of simulated participants, written as the survey exports of a real study.
 
 Answers come from each participant's latent traits (:data:`simstudy.humans.TRAITS`, standard
-normal) and from the performance they experienced:
+normal) and from the performance they experienced; items, keys, subscales and answer labels are
+read from the instrument files of :mod:`hrcstats.instruments`, so the answers are keyed exactly as
+``hrcstats`` scores them:
 
-* Questionnaire 1, before the game (``surveys/questionnaire1.csv``): IPIP-50 (items 1-50,
-  1-5, keyed as the IPIP key: E, A, C, Emotional Stability, Intellect interleaved), PVQ-21
-  (items 1-21, 1-6 in Schwartz coding: 6 = "very much like me"), GAAIS (form items 1-21, 1-5,
-  with the attention check at form position 13 answered 5).
-* Judgement of control after every test block (``surveys/joc.csv``, 1-9): rises with practice
-  and with the block's mean score.
-* Questionnaire 2 at the end (``surveys/questionnaire2.csv``, items 1-20, 1-5): driven by the
-  last blocks' performance, agreeableness and attitude to AI; items 4, 19, 20 are negatively
-  keyed.
+* Questionnaire 1, before the game (``surveys/questionnaire1.xlsx``): the Google Sheets download
+  of the study's Google Form, sheet "Απαντήσεις φόρμας 1", in Greek as administered: a timestamp
+  cell, the participant code, the demographics and gaming questions, the IPIP-50 statements
+  (``Προσωπικότητα [...]``, answered with the Greek anchor labels; factor scores follow Big Five
+  traits), the PVQ-21 as bare numbers 1-6 in Schwartz coding (6 = "very much like me", as the
+  original export) and the GAAIS (labels; the attention check at form position 13 answered
+  "Συμφωνώ απόλυτα" by nearly everyone). Columns are matched by their texts and item ids, without
+  a column map.
+* Judgement of control after every test block (``surveys/joc.csv``, 1-9, typed in from the paper
+  forms): rises with practice and with the block's mean score.
+* Questionnaire 2 at the end (``surveys/questionnaire2.csv``): a Google Forms CSV download, the
+  items by id (their wording is not licensed for redistribution) answered with the Greek anchor
+  labels, driven by the last blocks' performance, agreeableness and attitude to AI, plus its two
+  unscored extras (a 1-5 rating of the last tests; who made the result; empty comments).
 
-The exports look like Google Forms CSV downloads (a timestamp column, the participant code, one
-column per question); ``study.toml`` maps every header to ``instrument:item`` explicitly. CSV
-rather than XLSX keeps the folder byte-identical for a seed (XLSX files embed write times).
+The workbook is written byte-deterministically: fixed document times and zip entry times, so the
+same seed still gives a byte-identical study folder.
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import re
+import zipfile
+from datetime import datetime, timedelta
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
+
+from hrcstats.instruments import Instrument, load_instrument
 
 if TYPE_CHECKING:
     from simstudy.protocol import StudyRecords
 
 __all__ = ["write_surveys"]
 
-# IPIP-50 keys (ipip.ori.org): the "-" keyed items of each factor, items in form order
-_IPIP_MINUS = {6, 16, 26, 36, 46, 2, 12, 22, 32, 8, 18, 28, 38, 4, 14, 24, 29, 34, 39, 44, 49,
-               10, 20, 30}
-_IPIP_KEYS = [-1 if i in _IPIP_MINUS else 1 for i in range(1, 51)]
-# factor of item i is (i - 1) % 5: E, A, C, Emotional Stability, Intellect
-_IPIP_TRAIT = ("extraversion", "agreeableness", "conscientiousness", "neuroticism", "openness")
-# GAAIS form positions 1-21 (13 = attention check): +1 positive, -1 negative, 0 check
-_GAAIS_KEYS = [1, 1, -1, 1, 1, -1, 1, -1, -1, -1, 1, 1, 0, 1, 1, -1, 1, 1, 1, -1, -1]
-_Q2_KEYS = [1, 1, 1, -1] + [1] * 14 + [-1, -1]
-_EPOCH_DAY = "2024/01/{day:02d} {hour}:{minute:02d}:00 PM GMT+2"
+_SHEET = "Απαντήσεις φόρμας 1"
+_FIRST_SESSION = datetime(2024, 1, 8, 10, 0, 0)
+"""Date of the first simulated session (the timestamps only need to look like a real study's)."""
+
+_BIG_FIVE = {"E": "extraversion", "A": "agreeableness", "C": "conscientiousness",
+             "ES": "neuroticism", "I": "openness"}
+"""IPIP-50 factor -> latent trait (Emotional Stability is the reverse of neuroticism)."""
+_VALUE_TRAITS = {
+    "SD": {"openness": 0.4}, "ST": {"openness": 0.3, "extraversion": 0.2},
+    "HE": {"extraversion": 0.3}, "AC": {"conscientiousness": 0.2, "extraversion": 0.2},
+    "PO": {"extraversion": 0.2, "agreeableness": -0.3}, "SE": {"conscientiousness": 0.2},
+    "CF": {"conscientiousness": 0.3}, "TR": {"openness": -0.2}, "BE": {"agreeableness": 0.4},
+    "UN": {"openness": 0.3, "agreeableness": 0.2},
+}
+"""PVQ-21 basic value -> weights of the Big Five traits (signs as in Roccas et al. 2002)."""
+_RESPONSIBLE = ["Και οι δύο", "Εγώ", "Ο πράκτορας"]  # noqa: RUF001 (Greek, not Latin look-alikes)
+"""Answers to Questionnaire 2's "who was responsible for this performance": both, I, the agent."""
 
 
-def _likert(mean: np.ndarray, lo: int, hi: int) -> np.ndarray:
-    return np.clip(np.rint(mean), lo, hi).astype(int)
+def _subscale_of(inst: Instrument, subscales: set[str]) -> dict[str, str]:
+    return {i: sub.id for sub in inst.subscales if sub.id in subscales for i in sub.items}
+
+
+def _answers(inst: Instrument, level: dict[str, float], spread: float,
+             rng: np.random.Generator, subscales: set[str]) -> dict[str, int]:
+    """Integer answers: the scale's middle, moved by the item's subscale level along its key."""
+    lo, hi = int(inst.scale.min), int(inst.scale.max)
+    middle, half = (lo + hi) / 2, (hi - lo) / 2
+    sub_of = _subscale_of(inst, subscales)
+    out = {}
+    for item in inst.items:
+        if item.attention_correct:
+            correct = int(item.attention_correct[0])
+            out[item.id] = correct if rng.random() > 0.03 else int(np.clip(correct - 1, lo, hi))
+            continue
+        z = level.get(sub_of.get(item.id, ""), 0.0)
+        key = -1.0 if item.key < 0 else 1.0
+        value = middle + half * (0.45 * key * z + spread * rng.standard_normal())
+        out[item.id] = int(np.clip(np.rint(value), lo, hi))
+    return out
+
+
+def _label(inst: Instrument, value: int) -> str:
+    return next(a.el for a in inst.scale.anchors if a.value == value)
+
+
+def _demographics(inst: Instrument, traits: dict[str, float], rng: np.random.Generator,
+                  ) -> list[object]:
+    """Gender, age, hand, conditions, glasses, gaming experience and platform (Greek labels)."""
+    cats = {item.id: {c.code: c.el for c in item.categories} for item in inst.items}
+    gaming = traits.get("gaming", 0.0)
+    years = ["none", "lt1", "1to3", "3to5", "gt5"][int(np.clip(np.rint(2 + 1.3 * gaming), 0, 4))]
+    platform = "none" if years == "none" else str(rng.choice(["laptop", "console", "mobile"]))
+    return [cats["dem_gender"]["woman" if rng.random() < 0.45 else "man"],
+            int(np.clip(np.rint(24 + 4 * rng.standard_normal()), 19, 45)),
+            cats["dem_hand"]["right" if rng.random() < 0.9 else "left"],
+            cats["dem_neuro"]["no"],
+            cats["dem_myopia"]["yes" if rng.random() < 0.4 else "no"],
+            cats["game_exp"][years], cats["game_platform"][platform]]
 
 
 def _csv(header: list[str], rows: list[list[object]]) -> str:
     buf = io.StringIO()
-    w = csv.writer(buf, lineterminator="\n")
+    w = csv.writer(buf, lineterminator="\r\n")
     w.writerow(header)
     w.writerows(rows)
     return buf.getvalue()
+
+
+def _forms_stamp(t: datetime) -> str:
+    """A Google Forms CSV timestamp in the Greek locale, e.g. ``2024/01/08 3:07:00 μ.μ. EET``."""
+    hour = t.hour % 12 or 12
+    return f"{t:%Y/%m/%d} {hour}:{t:%M:%S} {'π.μ.' if t.hour < 12 else 'μ.μ.'} EET"
+
+
+def _write_xlsx(path: Path, sheet: str, header: list[str], rows: list[list[object]],
+                when: datetime) -> None:
+    """A one-sheet workbook like a Google Sheets download, byte-identical for the same input.
+
+    openpyxl stamps the document's modification time and every zip entry with the time of
+    writing; both are set to ``when`` here.
+    """
+    import openpyxl
+
+    wb = openpyxl.Workbook()
+    ws = wb.active
+    ws.title = sheet
+    ws.append(header)
+    for row in rows:
+        ws.append(row)
+    for cell in ws["A"][1:]:
+        cell.number_format = "d/m/yyyy h:mm:ss"
+    wb.properties.creator = "simstudy"
+    wb.properties.created = when
+    buf = io.BytesIO()
+    wb.save(buf)
+    stamp = f"{when:%Y-%m-%dT%H:%M:%SZ}"
+    out = io.BytesIO()
+    with zipfile.ZipFile(buf) as src, zipfile.ZipFile(out, "w", zipfile.ZIP_DEFLATED) as dst:
+        for info in src.infolist():
+            data = src.read(info.filename)
+            if info.filename == "docProps/core.xml":
+                data = re.sub(rb"(<dcterms:(?:created|modified)[^>]*>)[^<]*", rb"\g<1>"
+                              + stamp.encode(), data)
+            entry = zipfile.ZipInfo(info.filename, date_time=when.timetuple()[:6])
+            entry.compress_type = zipfile.ZIP_DEFLATED
+            entry.external_attr = 0o600 << 16
+            dst.writestr(entry, data)
+    path.write_bytes(out.getvalue())
 
 
 def _mapping(pairs: list[tuple[str, str]]) -> str:
@@ -65,77 +163,87 @@ def write_surveys(folder: Path, records: StudyRecords, seed: int) -> list[str]:
     rng = np.random.default_rng([seed, 20_240_101])
     n = len(records.ids)
     (folder / "surveys").mkdir(exist_ok=True)
-    stamps = [_EPOCH_DAY.format(day=1 + i % 28, hour=1 + i % 5, minute=(7 * i) % 60)
-              for i in range(n)]
+    # one session per participant: two a day, at 10:00 and 14:30
+    sessions = [_FIRST_SESSION + timedelta(days=i // 2, hours=4.5 * (i % 2)) for i in range(n)]
     traits = [p.traits for p in records.profiles]
+    ipip, pvq, gaais = (load_instrument(i) for i in ("ipip50", "pvq21", "gaais"))
+    q2, demographics = load_instrument("hrc_questionnaire2"), load_instrument("demographics")
 
     # Questionnaire 1 ------------------------------------------------------------------
-    ipip_h = [f"ipip_{i:02d}" for i in range(1, 51)]
-    pvq_h = [f"pvq_{i:02d}" for i in range(1, 22)]
-    gaais_h = [f"gaais_{i:02d}" for i in range(1, 22)]
-    rows1 = []
+    header = ["Χρονική σήμανση", "Κωδικός συμμετέχοντα",
+              *[item.texts["el"] for item in demographics.items[:7]],
+              *[f"Προσωπικότητα [{item.texts['el']}]" for item in ipip.items],
+              *[item.id for item in pvq.items], *[item.id for item in gaais.items]]
+    rows1: list[list[object]] = []
     for i in range(n):
         t = traits[i]
-        z = np.array([t.get(_IPIP_TRAIT[(k - 1) % 5], 0.0) for k in range(1, 51)])
-        z = np.where(np.arange(50) % 5 == 3, -z, z)  # factor 4 is Emotional Stability
-        ipip = _likert(3 + np.array(_IPIP_KEYS) * (0.8 * z + 0.6 * rng.standard_normal(50)),
-                       1, 5)
-        mrat = 3.8 + 0.4 * rng.standard_normal()
-        pvq = _likert(mrat + 0.3 * t.get("openness", 0.0) + 0.9 * rng.standard_normal(21), 1, 6)
+        big_five = {f: (-1 if f == "ES" else 1) * t.get(trait, 0.0)
+                    for f, trait in _BIG_FIVE.items()}
+        ipip_a = _answers(ipip, big_five, 0.55, rng, set(_BIG_FIVE))
+        values = {v: sum(w * t.get(k, 0.0) for k, w in weights.items()) / 0.45
+                  for v, weights in _VALUE_TRAITS.items()}
+        mrat = 0.9 + 0.35 * rng.standard_normal()  # people use the PVQ scale's upper half
+        pvq_a = _answers(pvq, {v: z + mrat for v, z in values.items()}, 0.45, rng,
+                         set(_VALUE_TRAITS))
         ai = t.get("ai_attitude", 0.0)
-        gaais = _likert(3.2 + np.array(_GAAIS_KEYS) * (0.7 * ai + 0.2)
-                        + 0.6 * rng.standard_normal(21), 1, 5)
-        gaais[12] = 5 if rng.random() > 0.03 else 4  # attention check: "strongly agree"
-        rows1.append([stamps[i], records.ids[i], *ipip, *pvq, *gaais])
-    (folder / "surveys" / "questionnaire1.csv").write_text(
-        _csv(["Timestamp", "Participant code", *ipip_h, *pvq_h, *gaais_h], rows1),
-        encoding="utf-8")
+        gaais_a = _answers(gaais, {"positive": 0.3 + 1.4 * ai, "negative": -0.3 - 1.4 * ai},
+                           0.5, rng, {"positive", "negative"})
+        rows1.append([sessions[i] - timedelta(minutes=20), records.ids[i],
+                      *_demographics(demographics, t, rng),
+                      *[_label(ipip, ipip_a[item.id]) for item in ipip.items],
+                      *[pvq_a[item.id] for item in pvq.items],
+                      *[_label(gaais, gaais_a[item.id]) for item in gaais.items]])
+    _write_xlsx(folder / "surveys" / "questionnaire1.xlsx", _SHEET, header, rows1,
+                when=sessions[-1] + timedelta(days=1))
 
     # Judgement of control after each test block ----------------------------------------
     labels = sorted({g["block"] for g in records.games[0] if g["phase"] == "test"})
     block_label = {1: "Baseline", **{b: str(b) for b in labels if b > 1}}
     joc_h = [f"joc_{block_label[b]}" for b in labels]
-    rows_joc = []
+    rows_joc: list[list[object]] = []
     last_scores = np.zeros(n)
     for i in range(n):
         scores = {b: np.mean([g["reward_sum"] + 150 for g in records.games[i]
                               if g["phase"] == "test" and g["block"] == b]) for b in labels}
         last_scores[i] = np.mean([scores[b] for b in labels[-2:]])
         control = traits[i].get("gaming", 0.0)
-        joc = [_likert(np.array(3.0 + 0.7 * (b - 1) + 0.04 * scores[b] + 0.4 * control
-                                + 0.8 * rng.standard_normal()), 1, 9).item() for b in labels]
+        joc = [int(np.clip(np.rint(3.0 + 0.7 * (b - 1) + 0.04 * scores[b] + 0.4 * control
+                                   + 0.8 * rng.standard_normal()), 1, 9)) for b in labels]
         rows_joc.append([records.ids[i], *joc])
     (folder / "surveys" / "joc.csv").write_text(_csv(["participant", *joc_h], rows_joc),
                                                 encoding="utf-8")
 
     # Questionnaire 2 at the end -----------------------------------------------------------
-    q2_h = [f"q2_{i:02d}" for i in range(1, 21)]
-    rows2 = []
+    rows2: list[list[object]] = []
     perf = (last_scores - last_scores.mean()) / (last_scores.std() + 1e-9)
+    q2_subscales = {sub.id for sub in q2.subscales}
     for i in range(n):
         t = traits[i]
-        level = 0.45 * perf[i] + 0.3 * t.get("agreeableness", 0.0) + 0.3 * t.get("ai_attitude",
+        level = 0.6 * perf[i] + 0.4 * t.get("agreeableness", 0.0) + 0.4 * t.get("ai_attitude",
                                                                                   0.0)
-        q2 = _likert(3.3 + np.array(_Q2_KEYS) * level + 0.7 * rng.standard_normal(20), 1, 5)
-        rows2.append([stamps[i], records.ids[i], *q2])
+        q2_a = _answers(q2, dict.fromkeys(q2_subscales, level + 0.3), 0.55, rng, q2_subscales)
+        end = sessions[i] + timedelta(hours=2, minutes=5)
+        # the two unscored extras: a 1-5 rating of the last tests, and who made the result
+        extras = {"q2_x1": int(np.clip(np.rint(3 + perf[i] + 0.7 * rng.standard_normal()), 1, 5)),
+                  "q2_x2": str(rng.choice(_RESPONSIBLE, p=[0.6, 0.25, 0.15])),
+                  "q2_x3": ""}  # open comments: most people leave them empty
+        rows2.append([_forms_stamp(end), records.ids[i],
+                      *[extras[item.id] if item.type != "likert" else _label(q2, q2_a[item.id])
+                        for item in q2.items]])
     (folder / "surveys" / "questionnaire2.csv").write_text(
-        _csv(["Timestamp", "Participant code", *q2_h], rows2), encoding="utf-8")
+        _csv(["Χρονική σήμανση", "Κωδικός συμμετέχοντα", *[item.id for item in q2.items]],
+             rows2), encoding="utf-8")
 
     joc_map = [(h, f"joc:joc@{block_label[b]}") for h, b in zip(joc_h, labels, strict=True)]
-    q1_map = ([(h, f"ipip50:{k}") for k, h in enumerate(ipip_h, 1)]
-              + [(h, f"pvq21:{k}") for k, h in enumerate(pvq_h, 1)]
-              + [(h, f"gaais:{k}") for k, h in enumerate(gaais_h, 1)])
     return [
-        "", "[[surveys]]", 'file = "surveys/questionnaire1.csv"',
-        'instruments = ["ipip50", "pvq21", "gaais"]', 'participant_column = "Participant code"',
-        'occasion = "pre"',
+        "", "[[surveys]]", 'file = "surveys/questionnaire1.xlsx"',
+        'instruments = ["demographics", "ipip50", "pvq21", "gaais"]',
+        'participant_column = "Κωδικός συμμετέχοντα"', 'occasion = "pre"',
         "coding = { pvq21 = \"schwartz\" }",
-        f"columns = {_mapping(q1_map)}",
         "", "[[surveys]]", 'file = "surveys/joc.csv"', 'instruments = ["joc"]',
         'participant_column = "participant"',
         f"columns = {_mapping(joc_map)}",
         "", "[[surveys]]", 'file = "surveys/questionnaire2.csv"',
-        'instruments = ["hrc_questionnaire2"]', 'participant_column = "Participant code"',
+        'instruments = ["hrc_questionnaire2"]', 'participant_column = "Κωδικός συμμετέχοντα"',
         'occasion = "post"',
-        f"columns = {_mapping([(h, f'hrc_questionnaire2:{k}') for k, h in enumerate(q2_h, 1)])}",
     ]

@@ -67,8 +67,8 @@ def test_survey_answers_are_scored(study):
     assert joc["score"].between(1, 9).all()
 
 
-def test_big_five_answers_follow_the_latent_traits(tmp_path):
-    # 12 participants: the extraversion score rises with the latent extraversion
+def test_questionnaire_answers_follow_the_latent_traits(tmp_path):
+    # 12 participants: scores rise (or fall) with the traits that drive them
     cfg = preset("smoke", backend="kinematic", participants=12)
     cfg = replace(cfg, protocol=replace(cfg.protocol, batches=1, updates_per_session=2,
                                         games_per_block=1, familiarisation_games=0))
@@ -76,7 +76,22 @@ def test_big_five_answers_follow_the_latent_traits(tmp_path):
     import json
 
     sim = json.loads((study.root / "simulation.json").read_text())
-    latent = {p["id"]: p["profile"]["traits"]["extraversion"] for p in sim["participants"]}
-    e = study.scores[(study.scores["instrument"] == "ipip50") & (study.scores["subscale"] == "E")]
-    r = np.corrcoef([latent[p] for p in e["participant"]], e["score"])[0, 1]
-    assert r > 0.6
+    traits = {p["id"]: p["profile"]["traits"] for p in sim["participants"]}
+
+    def r(instrument, subscale, trait):
+        rows = study.scores[(study.scores["instrument"] == instrument)
+                            & (study.scores["subscale"] == subscale)]
+        return np.corrcoef([traits[p][trait] for p in rows["participant"]], rows["score"])[0, 1]
+
+    assert r("ipip50", "E", "extraversion") > 0.6
+    assert r("ipip50", "ES", "neuroticism") < -0.6
+    assert r("gaais", "positive", "ai_attitude") > 0.6
+
+
+def test_questionnaire1_is_a_google_sheets_workbook_matched_without_a_column_map(study):
+    text = (study.root / "study.toml").read_text(encoding="utf-8")
+    q1 = text.split("[[surveys]]")[1]
+    assert 'file = "surveys/questionnaire1.xlsx"' in q1 and "columns" not in q1
+    assert "questionnaire1.xlsx: read sheet 'Απαντήσεις φόρμας 1'" in study.notes
+    answers = study.responses[study.responses["instrument"] == "demographics"]
+    assert set(answers[answers["item"] == "dem_gender"]["answer"]) <= {"woman", "man"}
