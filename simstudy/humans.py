@@ -11,9 +11,11 @@ reacting (Reddy et al.'s "laggy pilot"), with probability ``noise`` press a rand
 
 A participant's *skill* ``s`` in [0, 1] sets gain, speed cap, hysteresis, lag and noise. Skill
 grows across blocks as an exponential approach to a personal asymptote (Heathcote, Brown &
-Mewhort 2000): ``s_b = s_inf - (s_inf - s_0) exp(-rate (b - 1))``. The defaults are calibrated
-against the real main-study logs (see ``benchmarks/bench_sim.py`` for the comparison table):
-command-switch rates of about 0.15-0.3 per step, mean |vy| falling from ~0.05 to ~0.035 m/s.
+Mewhort 2000): ``s_b = s_inf - (s_inf - s_0) exp(-rate (b - 1))``. The same learning progress
+lowers the speed cap (``pace_drop``): participants learn not to rush ahead of the agent. The
+defaults are calibrated against the real No-TL participants of the main study
+(``benchmarks/calibration.py`` prints the comparison): command-switch rates rising from about
+0.16 to 0.22 per step, mean |vy| falling from 0.049 to 0.033 m/s.
 
 Latent traits (Big Five, attitude to AI) are drawn per participant; they shift skill and
 learning a little and produce the questionnaire answers of :mod:`simstudy.protocol`.
@@ -56,10 +58,14 @@ class HumanProfile:
     delay_steps: int = 1
     traits: dict[str, float] = field(default_factory=dict)
 
+    def progress(self, block: int) -> float:
+        """Share of the personal learning done by block ``block``: ``1 - exp(-rate (b - 1))``
+        (``block`` is the 1-based count of blocks played, test and training)."""
+        return float(1.0 - np.exp(-self.rate * (block - 1)))
+
     def skill(self, block: int) -> float:
-        """Skill in block ``block`` (1-based count of blocks played, test and training)."""
-        return float(self.skill_inf - (self.skill_inf - self.skill0)
-                     * np.exp(-self.rate * (block - 1)))
+        """Skill in block ``block``: ``s_0 + (s_inf - s_0) progress(block)``."""
+        return float(self.skill0 + (self.skill_inf - self.skill0) * self.progress(block))
 
 
 EXPERT = HumanProfile(skill0=1.0, skill_inf=1.0, rate=0.0, delay_steps=1)
@@ -87,13 +93,17 @@ class ControllerParams:
 
     gain: tuple[float, float] = (0.8, 2.0)
     """gain of the desired velocity toward the goal (1/s), novice -> expert"""
-    v_cap: tuple[float, float] = (0.07, 0.03)
-    """largest desired speed (m/s)"""
+    v_cap: tuple[float, float] = (0.08, 0.05)
+    """largest desired speed (m/s) before practice"""
+    pace_drop: float = 0.6
+    """share of the speed cap that practice takes away, scaled by the learning progress
+    (participants learn not to rush ahead of the agent: the real No-TL mean |vy| falls from
+    0.049 to 0.033 m/s over the test blocks while their wins rise)"""
     hysteresis: tuple[float, float] = (0.03, 0.005)
     """band of velocity mismatch inside which the latched key is kept (m/s)"""
-    lag: tuple[float, float] = (0.6, 0.05)
+    lag: tuple[float, float] = (0.65, 0.05)
     """probability of not reacting at a decision"""
-    noise: tuple[float, float] = (0.12, 0.02)
+    noise: tuple[float, float] = (0.08, 0.015)
     """probability of a random key"""
     release_distance: tuple[float, float] = (0.004, 0.008)
     """within this distance of the goal line, and slow, the key goes to 0 (m)"""
@@ -119,11 +129,13 @@ class HumanTeam:
         self.delay = np.array([p.delay_steps for p in profiles], np.int64)
         self.history = np.zeros((self.n, 3, 2))  # last observations (y, vy), newest first
         self.skill = np.array([p.skill0 for p in profiles])
+        self.pace = np.ones(self.n)  # factor on the speed cap, falls with practice
 
     def set_block(self, slots: np.ndarray, blocks: np.ndarray) -> None:
-        """Set the skill of ``slots`` for the blocks they are playing."""
+        """Set the skill and pace of ``slots`` for the blocks they are playing."""
         for s, b in zip(slots, blocks, strict=True):
             self.skill[s] = self.profiles[s].skill(int(b))
+            self.pace[s] = 1.0 - self.params.pace_drop * self.profiles[s].progress(int(b))
 
     def start_game(self, slots: np.ndarray, obs: np.ndarray) -> None:
         """New game: keys released, the delay line filled with the start state."""
@@ -142,7 +154,8 @@ class HumanTeam:
         s = self.skill[slots]
         prm = self.params
         err = self.goal_y - y
-        v_des = np.clip(prm.at("gain", s) * err, -prm.at("v_cap", s), prm.at("v_cap", s))
+        cap = prm.at("v_cap", s) * self.pace[slots]
+        v_des = np.clip(prm.at("gain", s) * err, -cap, cap)
         mismatch = v_des - vy
         band = prm.at("hysteresis", s)
         wanted = np.where(mismatch > band, 1, np.where(mismatch < -band, -1, 9))

@@ -77,8 +77,9 @@ class StudyConfig:
     game: GameConfig = field(default_factory=GameConfig)
     backend: BackendName = "mujoco"
     torch_threads: int = 1
-    """torch threads for training. One: flushing subnormals to zero only reaches the calling
-    thread, and subnormal arithmetic in a second thread made sessions several times slower."""
+    """torch threads for training. One: the batched update is a few hundred small kernels, and
+    on a 2-core machine a second thread made it slower (18 against 12 ms per update of 16
+    agents), as did two processes of 8 agents each (13 ms each)."""
 
     def fingerprint(self, seed: int) -> str:
         """A hash of the configuration and seed (a checkpoint only resumes the same run)."""
@@ -199,7 +200,8 @@ class _Run:
             "records": self.records, "agent": self.agent.state(),
             "rngs": [[r.bit_generator.state for r in rs] for rs in
                      (self.start_rngs, self.human_rngs, self.action_rngs)],
-            "humans": (self.humans.key, self.humans.history, self.humans.skill),
+            "humans": (self.humans.key, self.humans.history, self.humans.skill,
+                       self.humans.pace),
             "backend": backend.snapshot(),
         }
         return pickle.dumps(state, protocol=5)
@@ -214,7 +216,8 @@ class _Run:
                           strict=True):
             for r, s in zip(rs, ss, strict=True):
                 r.bit_generator.state = s
-        self.humans.key, self.humans.history, self.humans.skill = state["humans"]
+        (self.humans.key, self.humans.history, self.humans.skill,
+         self.humans.pace) = state["humans"]
         backend.restore(state["backend"])
 
     # -------------------------------------------------------------- playing
