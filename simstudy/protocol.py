@@ -293,11 +293,11 @@ class _Run:
         if phase == "test":
             self.test_count += n_games
 
-    def train(self, session: int) -> None:
+    def train(self, session: int, on_chunk: Callable[[int, int], None] | None = None) -> None:
         import time
 
         t0 = time.perf_counter()
-        stats = self.agent.train(self.cfg.protocol.updates_per_session)
+        stats = self.agent.train(self.cfg.protocol.updates_per_session, on_chunk=on_chunk)
         self.timing["training"] += time.perf_counter() - t0
         for i in range(self.cfg.participants):
             self.records.sessions[i].append({
@@ -330,7 +330,8 @@ def run_study(cfg: StudyConfig, out: str | os.PathLike[str], *, seed: int = 0,
     seed
         Seed of every random draw; the same seed gives a byte-identical folder.
     progress
-        Called as ``progress(description, done, total)`` after every stage.
+        Called as ``progress(description, done, total)`` after every stage, and with the
+        stages done so far after every 500 updates of an offline session.
     stop_after
         Stop (without writing the folder) after this many stages; for tests of resuming.
 
@@ -367,6 +368,12 @@ def run_study(cfg: StudyConfig, out: str | os.PathLike[str], *, seed: int = 0,
     fam_game = TeamGame(cfg.participants, backend, fam_cfg)
     stages = _stages(cfg)
     done_now = 0
+
+    def training_progress(done: int, total: int) -> None:
+        if progress is not None:
+            progress(f"batch {stages[run.stage][1]} of {p.batches}: {done:,} of {total:,} "
+                     "updates", run.stage, len(stages))
+
     while run.stage < len(stages):
         kind, b = stages[run.stage]
         if kind == "start":
@@ -378,7 +385,7 @@ def run_study(cfg: StudyConfig, out: str | os.PathLike[str], *, seed: int = 0,
             random_agent = run.test_count <= p.random_agent_until_test_games
             run.play(game, "train", p.games_per_block, 2 * b + 1,
                      "random" if random_agent else "policy", b)
-            run.train(b)
+            run.train(b, on_chunk=training_progress)
             run.play(game, "test", p.games_per_block, 2 * b + 2,
                      "random" if run.test_count < p.random_agent_until_test_games else "policy",
                      b + 1)

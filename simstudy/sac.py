@@ -27,6 +27,7 @@ The original code (StavrouNi/hrc_study_tsitosetal, ``scripts/sac_discrete_agent.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -219,8 +220,13 @@ class DiscreteSAC:
         return np.minimum((u[:, None] >= cum).sum(axis=1), self.cfg.n_actions - 1)
 
     # ------------------------------------------------------------------ training
-    def train(self, updates: int, chunk: int = 500) -> SessionStats:
-        """Run ``updates`` gradient updates of every agent on its own replay buffer."""
+    def train(self, updates: int, chunk: int = 500,
+              on_chunk: Callable[[int, int], None] | None = None) -> SessionStats:
+        """Run ``updates`` gradient updates of every agent on its own replay buffer.
+
+        Replay indices are drawn ``chunk`` updates at a time; ``on_chunk(done, updates)`` is
+        called after each chunk (for progress displays).
+        """
         if updates <= 0:
             z = np.zeros(self.n)
             return SessionStats(0, z, z, np.exp(self.log_alpha.detach().numpy()), z)
@@ -249,6 +255,8 @@ class DiscreteSAC:
                 if done_updates + j >= updates - logged:
                     sums += stats
             done_updates += k
+            if on_chunk is not None:
+                on_chunk(done_updates, updates)
         mean = (sums / logged).numpy()
         return SessionStats(updates, mean[0], mean[1], mean[2], mean[3])
 

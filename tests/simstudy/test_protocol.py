@@ -36,6 +36,16 @@ def test_same_seed_gives_byte_identical_folder(tmp_path, smoke_cfg, smoke_study)
     assert _files(other)["logs/S01.mcap"] != _files(smoke_study)["logs/S01.mcap"]
 
 
+def test_progress_reports_stages_and_training_updates(tmp_path, smoke_cfg, smoke_study):
+    seen = []
+    again = run_study(smoke_cfg, tmp_path / "study", seed=7,
+                      progress=lambda label, done, total: seen.append((label, done, total)))
+    assert seen == [("familiarisation and baseline", 1, 3),
+                    ("batch 1 of 2: 20 of 20 updates", 1, 3), ("batch 1 of 2", 2, 3),
+                    ("batch 2 of 2: 20 of 20 updates", 2, 3), ("batch 2 of 2", 3, 3)]
+    assert _files(again) == _files(smoke_study)  # reporting changes nothing
+
+
 def test_resume_after_interruption_gives_the_same_folder(tmp_path, smoke_cfg, smoke_study):
     out = tmp_path / "study"
     partial = run_study(smoke_cfg, out, seed=7, stop_after=2)
