@@ -4,8 +4,8 @@ Reads top to bottom like cleanrl's ``sac_atari.py``: the config, the networks, t
 then the update with ``# CRITIC training``, ``# ACTOR training`` and ``# TEMPERATURE training``.
 It is not a script: nothing runs at import, and :class:`DiscreteSAC` is called by the protocol.
 
-Batched model. Every layer holds the weights of all N agents, ``W: [N, in, out]``, and runs as one
-``torch.baddbmm``; the loss is the *sum* of the agents' own mean losses, so each agent's gradient
+Batched model. Every layer holds the weights of all N agents, ``W: [N, out, in]``, and runs as one
+``torch.baddbmm`` on feature-major activations ``[N, features, batch]``; the loss is the *sum* of the agents' own mean losses, so each agent's gradient
 is exactly its own and Adam (element-wise) updates each agent as if it were alone. With one random
 generator per agent (initialisation and replay sampling), N agents trained together are
 bit-identical in float64 to the same agents trained one at a time (``tests/simstudy/test_sac.py``).
