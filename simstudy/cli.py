@@ -33,6 +33,22 @@ def run(
 
     Example: simstudy run --preset smoke --out smoke_study/
     """
+    try:
+        _run(out, preset, participants, seed, backend)
+    except ModuleNotFoundError as e:
+        if e.name not in _SIMULATION_EXTRA:
+            raise
+        typer.echo(f"error: simstudy needs {e.name}, which is not installed; install the "
+                   "simulation extra: pip install 'hrcstats[sim]'", err=True)
+        raise typer.Exit(code=1) from None
+
+
+_SIMULATION_EXTRA = {"torch", "mujoco", "cmeel", "example_robot_data"}
+"""Modules of the ``sim`` extra (imported only when a simulation runs)."""
+
+
+def _run(out: Path, preset: str, participants: int | None, seed: int,
+         backend: str | None) -> None:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from simstudy.protocol import preset as get_preset

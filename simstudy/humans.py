@@ -18,7 +18,7 @@ defaults are calibrated against the real No-TL participants of the main study
 0.16 to 0.22 per step, mean |vy| falling from 0.049 to 0.033 m/s.
 
 Latent traits (Big Five, attitude to AI) are drawn per participant; they shift skill and
-learning a little and produce the questionnaire answers of :mod:`simstudy.protocol`.
+learning a little and produce the questionnaire answers of :mod:`simstudy.surveys`.
 """
 
 from __future__ import annotations

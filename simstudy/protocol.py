@@ -31,12 +31,15 @@ import numpy as np
 
 from simstudy.errors import SimStudyError
 from simstudy.game import AGENT_ACCELERATIONS, GameConfig, KinematicBackend, TeamGame
-from simstudy.humans import HumanProfile, HumanTeam, sample_profiles
+from simstudy.humans import ControllerParams, HumanProfile, HumanTeam, sample_profiles
 from simstudy.sac import DiscreteSAC, SACConfig
 
 __all__ = ["PRESETS", "ProtocolConfig", "StudyConfig", "StudyRecords", "preset", "run_study"]
 
 BackendName = Literal["mujoco", "kinematic"]
+CHECKPOINT_FORMAT = 2
+"""Version of the checkpoint contents; raised whenever they change, so that an old checkpoint is
+refused with an explanation instead of failing half-way through a restore."""
 
 
 @dataclass(frozen=True)
@@ -82,8 +85,11 @@ class StudyConfig:
     agents), as did two processes of 8 agents each (13 ms each)."""
 
     def fingerprint(self, seed: int) -> str:
-        """A hash of the configuration and seed (a checkpoint only resumes the same run)."""
-        blob = json.dumps({"config": asdict(self), "seed": seed}, sort_keys=True, default=str)
+        """A hash of the checkpoint format, the configuration, the simulated participants'
+        controller and the seed (a checkpoint only resumes the same run of the same code)."""
+        blob = json.dumps({"format": CHECKPOINT_FORMAT, "config": asdict(self),
+                           "humans": asdict(ControllerParams()), "seed": seed},
+                          sort_keys=True, default=str)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]
 
     def block_labels(self) -> list[str]:
@@ -331,7 +337,8 @@ def run_study(cfg: StudyConfig, out: str | os.PathLike[str], *, seed: int = 0,
         Seed of every random draw; the same seed gives a byte-identical folder.
     progress
         Called as ``progress(description, done, total)`` after every stage, and with the
-        stages done so far after every 500 updates of an offline session.
+        stages done so far after every chunk of updates of an offline session (see
+        :meth:`~simstudy.sac.DiscreteSAC.train`).
     stop_after
         Stop (without writing the folder) after this many stages; for tests of resuming.
 
@@ -357,8 +364,8 @@ def run_study(cfg: StudyConfig, out: str | os.PathLike[str], *, seed: int = 0,
             run.restore(blob, backend)
         else:
             raise SimStudyError(
-                f"{partial} holds a checkpoint of another configuration or seed; delete it or "
-                "rerun with the same options")
+                f"{partial} holds a checkpoint of another configuration or seed, or of another "
+                "simstudy version; delete it or rerun with the same options")
     partial.mkdir(parents=True, exist_ok=True)
     game = TeamGame(cfg.participants, backend, cfg.game)
     p = cfg.protocol

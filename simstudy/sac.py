@@ -4,11 +4,12 @@ Reads top to bottom like cleanrl's ``sac_atari.py``: the config, the networks, t
 then the update with ``# CRITIC training``, ``# ACTOR training`` and ``# TEMPERATURE training``.
 It is not a script: nothing runs at import, and :class:`DiscreteSAC` is called by the protocol.
 
-Batched model. Every layer holds the weights of all N agents, ``W: [N, out, in]``, and runs as one
-``torch.baddbmm`` on feature-major activations ``[N, features, batch]``; the loss is the *sum* of the agents' own mean losses, so each agent's gradient
-is exactly its own and Adam (element-wise) updates each agent as if it were alone. With one random
-generator per agent (initialisation and replay sampling), N agents trained together are
-bit-identical in float64 to the same agents trained one at a time (``tests/simstudy/test_sac.py``).
+Batched model. Every layer holds the weights of all N agents, ``W: [N, out, in]``, and runs as
+one ``torch.baddbmm`` on feature-major activations ``[N, features, batch]``; the loss is the *sum*
+of the agents' own mean losses, so each agent's gradient is exactly its own and Adam
+(element-wise) updates each agent as if it were alone. With one random generator per agent
+(initialisation and replay sampling), N agents trained together are bit-identical in float64 to
+the same agents trained one at a time (``tests/simstudy/test_sac.py``).
 
 The original code (StavrouNi/hrc_study_tsitosetal, ``scripts/sac_discrete_agent.py``):
 
@@ -394,14 +395,6 @@ class ReplayBuffer:
         parts = [self.obs[:, :m], self.action[:, :m, None], self.reward[:, :m, None],
                  self.next_obs[:, :m], self.done[:, :m, None]]
         return torch.as_tensor(np.concatenate(parts, axis=2), dtype=dtype)
-
-    def tensors(self, dtype: torch.dtype) -> list[torch.Tensor]:
-        m = int(self.sizes.max())
-        return [torch.as_tensor(self.obs[:, :m], dtype=dtype),
-                torch.as_tensor(self.action[:, :m]),
-                torch.as_tensor(self.reward[:, :m], dtype=dtype),
-                torch.as_tensor(self.next_obs[:, :m], dtype=dtype),
-                torch.as_tensor(self.done[:, :m], dtype=dtype)]
 
     def state(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k).copy() for k in

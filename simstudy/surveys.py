@@ -11,13 +11,13 @@ read from the instrument files of :mod:`hrcstats.instruments`, so the answers ar
   (``Προσωπικότητα [...]``, answered with the Greek anchor labels; factor scores follow Big Five
   traits), the PVQ-21 as bare numbers 1-6 in Schwartz coding (6 = "very much like me", as the
   original export) and the GAAIS (labels; the attention check at form position 13 answered
-  "Συμφωνώ απόλυτα" by nearly everyone). Columns are matched by their texts and item ids, without
-  a column map.
+  with the "strongly agree" label by nearly everyone). Columns are matched by their texts and
+  item ids, without a column map.
 * Judgement of control after every test block (``surveys/joc.csv``, 1-9, typed in from the paper
   forms): rises with practice and with the block's mean score.
 * Questionnaire 2 at the end (``surveys/questionnaire2.csv``): a Google Forms CSV download, the
   items by id (their wording is not licensed for redistribution) answered with the Greek anchor
-  labels, driven by the last blocks' performance, agreeableness and attitude to AI, plus its two
+  labels, driven by the last blocks' performance, agreeableness and attitude to AI, plus its three
   unscored extras (a 1-5 rating of the last tests; who made the result; empty comments).
 
 The workbook is written byte-deterministically: fixed document times and zip entry times, so the
@@ -58,6 +58,9 @@ _VALUE_TRAITS = {
     "UN": {"openness": 0.3, "agreeableness": 0.2},
 }
 """PVQ-21 basic value -> weights of the Big Five traits (signs as in Roccas et al. 2002)."""
+_DEMOGRAPHICS = ("dem_gender", "dem_age", "dem_hand", "dem_neuro", "dem_myopia", "game_exp",
+                 "game_platform")
+"""The demographics and gaming questions of Questionnaire 1 that the export holds, in form order."""
 _RESPONSIBLE = ["Και οι δύο", "Εγώ", "Ο πράκτορας"]  # noqa: RUF001 (Greek, not Latin look-alikes)
 """Answers to Questionnaire 2's "who was responsible for this performance": both, I, the agent."""
 
@@ -91,31 +94,39 @@ def _label(inst: Instrument, value: int) -> str:
 
 def _demographics(inst: Instrument, traits: dict[str, float], rng: np.random.Generator,
                   ) -> list[object]:
-    """Gender, age, hand, conditions, glasses, gaming experience and platform (Greek labels)."""
+    """The answers to :data:`_DEMOGRAPHICS` (Greek category labels; age a number)."""
     cats = {item.id: {c.code: c.el for c in item.categories} for item in inst.items}
     gaming = traits.get("gaming", 0.0)
     years = ["none", "lt1", "1to3", "3to5", "gt5"][int(np.clip(np.rint(2 + 1.3 * gaming), 0, 4))]
     platform = "none" if years == "none" else str(rng.choice(["laptop", "console", "mobile"]))
-    return [cats["dem_gender"]["woman" if rng.random() < 0.45 else "man"],
-            int(np.clip(np.rint(24 + 4 * rng.standard_normal()), 19, 45)),
-            cats["dem_hand"]["right" if rng.random() < 0.9 else "left"],
-            cats["dem_neuro"]["no"],
-            cats["dem_myopia"]["yes" if rng.random() < 0.4 else "no"],
-            cats["game_exp"][years], cats["game_platform"][platform]]
+    codes = {"dem_gender": "woman" if rng.random() < 0.45 else "man",
+             "dem_hand": "right" if rng.random() < 0.9 else "left", "dem_neuro": "no",
+             "dem_myopia": "yes" if rng.random() < 0.4 else "no", "game_exp": years,
+             "game_platform": platform}
+    age = int(np.clip(np.rint(24 + 4 * rng.standard_normal()), 19, 45))
+    return [age if item == "dem_age" else cats[item][codes[item]] for item in _DEMOGRAPHICS]
 
 
-def _csv(header: list[str], rows: list[list[object]]) -> str:
+def _write_csv(path: Path, header: list[str], rows: list[list[object]]) -> None:
+    """UTF-8 CSV with CRLF line ends (as Google Forms downloads), the same bytes on every OS."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\r\n")
     w.writerow(header)
     w.writerows(rows)
-    return buf.getvalue()
+    path.write_bytes(buf.getvalue().encode("utf-8"))
 
 
 def _forms_stamp(t: datetime) -> str:
-    """A Google Forms CSV timestamp in the Greek locale, e.g. ``2024/01/08 3:07:00 μ.μ. EET``."""
+    """A Google Forms CSV timestamp in the Greek locale, e.g. ``2024/01/08 3:07:00 μ.μ. EET``
+    (Athens time: EEST from the last Sunday of March to the last Sunday of October)."""
+
+    def last_sunday(month: int) -> datetime:
+        day = datetime(t.year, month, 31)
+        return day - timedelta(days=(day.weekday() + 1) % 7)
+
+    zone = "EEST" if last_sunday(3) <= t < last_sunday(10) else "EET"
     hour = t.hour % 12 or 12
-    return f"{t:%Y/%m/%d} {hour}:{t:%M:%S} {'π.μ.' if t.hour < 12 else 'μ.μ.'} EET"
+    return f"{t:%Y/%m/%d} {hour}:{t:%M:%S} {'π.μ.' if t.hour < 12 else 'μ.μ.'} {zone}"
 
 
 def _write_xlsx(path: Path, sheet: str, header: list[str], rows: list[list[object]],
@@ -147,8 +158,13 @@ def _write_xlsx(path: Path, sheet: str, header: list[str], rows: list[list[objec
             if info.filename == "docProps/core.xml":
                 data = re.sub(rb"(<dcterms:(?:created|modified)[^>]*>)[^<]*", rb"\g<1>"
                               + stamp.encode(), data)
+            if info.filename == "docProps/app.xml":  # names the openpyxl version
+                data = re.sub(rb"<Application>[^<]*</Application>",
+                              b"<Application>simstudy</Application>", data)
+                data = re.sub(rb"<AppVersion>[^<]*</AppVersion>", b"", data)
             entry = zipfile.ZipInfo(info.filename, date_time=when.timetuple()[:6])
             entry.compress_type = zipfile.ZIP_DEFLATED
+            entry.create_system = 3  # the same header bytes on every OS
             entry.external_attr = 0o600 << 16
             dst.writestr(entry, data)
     path.write_bytes(out.getvalue())
@@ -171,7 +187,7 @@ def write_surveys(folder: Path, records: StudyRecords, seed: int) -> list[str]:
 
     # Questionnaire 1 ------------------------------------------------------------------
     header = ["Χρονική σήμανση", "Κωδικός συμμετέχοντα",
-              *[item.texts["el"] for item in demographics.items[:7]],
+              *[demographics.item(i).texts["el"] for i in _DEMOGRAPHICS],
               *[f"Προσωπικότητα [{item.texts['el']}]" for item in ipip.items],
               *[item.id for item in pvq.items], *[item.id for item in gaais.items]]
     rows1: list[list[object]] = []
@@ -186,7 +202,9 @@ def write_surveys(folder: Path, records: StudyRecords, seed: int) -> list[str]:
         pvq_a = _answers(pvq, {v: z + mrat for v, z in values.items()}, 0.45, rng,
                          set(_VALUE_TRAITS))
         ai = t.get("ai_attitude", 0.0)
-        gaais_a = _answers(gaais, {"positive": 0.3 + 1.4 * ai, "negative": -0.3 - 1.4 * ai},
+        # scored directions: "negative" is reverse-keyed, higher = fewer concerns about AI;
+        # people mildly agree with the concerns (a negative level) and less so the keener they are
+        gaais_a = _answers(gaais, {"positive": 0.3 + 1.4 * ai, "negative": -0.3 + 1.4 * ai},
                            0.5, rng, {"positive", "negative"})
         rows1.append([sessions[i] - timedelta(minutes=20), records.ids[i],
                       *_demographics(demographics, t, rng),
@@ -210,8 +228,7 @@ def write_surveys(folder: Path, records: StudyRecords, seed: int) -> list[str]:
         joc = [int(np.clip(np.rint(3.0 + 0.7 * (b - 1) + 0.04 * scores[b] + 0.4 * control
                                    + 0.8 * rng.standard_normal()), 1, 9)) for b in labels]
         rows_joc.append([records.ids[i], *joc])
-    (folder / "surveys" / "joc.csv").write_text(_csv(["participant", *joc_h], rows_joc),
-                                                encoding="utf-8")
+    _write_csv(folder / "surveys" / "joc.csv", ["participant", *joc_h], rows_joc)
 
     # Questionnaire 2 at the end -----------------------------------------------------------
     rows2: list[list[object]] = []
@@ -223,16 +240,16 @@ def write_surveys(folder: Path, records: StudyRecords, seed: int) -> list[str]:
                                                                                   0.0)
         q2_a = _answers(q2, dict.fromkeys(q2_subscales, level + 0.3), 0.55, rng, q2_subscales)
         end = sessions[i] + timedelta(hours=2, minutes=5)
-        # the two unscored extras: a 1-5 rating of the last tests, and who made the result
+        # the three unscored extras: a 1-5 rating of the last tests, who made the result, and
+        # the open comments
         extras = {"q2_x1": int(np.clip(np.rint(3 + perf[i] + 0.7 * rng.standard_normal()), 1, 5)),
                   "q2_x2": str(rng.choice(_RESPONSIBLE, p=[0.6, 0.25, 0.15])),
                   "q2_x3": ""}  # open comments: most people leave them empty
         rows2.append([_forms_stamp(end), records.ids[i],
                       *[extras[item.id] if item.type != "likert" else _label(q2, q2_a[item.id])
                         for item in q2.items]])
-    (folder / "surveys" / "questionnaire2.csv").write_text(
-        _csv(["Χρονική σήμανση", "Κωδικός συμμετέχοντα", *[item.id for item in q2.items]],
-             rows2), encoding="utf-8")
+    _write_csv(folder / "surveys" / "questionnaire2.csv",
+               ["Χρονική σήμανση", "Κωδικός συμμετέχοντα", *[item.id for item in q2.items]], rows2)
 
     joc_map = [(h, f"joc:joc@{block_label[b]}") for h, b in zip(joc_h, labels, strict=True)]
     return [

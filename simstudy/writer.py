@@ -251,15 +251,15 @@ class StudyWriter:
                     "backend": cfg.backend}
             write_mcap_log(self.tmp / "logs" / f"{pid}.mcap", i, records, meta)
         extra = self.write_surveys(records)
-        (self.tmp / "study.toml").write_text(self.manifest(records, extra), encoding="utf-8")
+        (self.tmp / "study.toml").write_bytes(self.manifest(records, extra).encode("utf-8"))
         sim = {
             "simstudy": __version__, "seed": self.seed, "config": asdict(cfg),
             "participants": [
                 {"id": pid, "group": records.groups[i], "profile": asdict(records.profiles[i])}
                 for i, pid in enumerate(records.ids)],
         }
-        (self.tmp / "simulation.json").write_text(
-            json.dumps(sim, indent=1, sort_keys=True, default=str) + "\n", encoding="utf-8")
+        (self.tmp / "simulation.json").write_bytes(
+            (json.dumps(sim, indent=1, sort_keys=True, default=str) + "\n").encode("utf-8"))
 
     def write_surveys(self, records: StudyRecords) -> list[str]:
         """Write the questionnaire exports; return the ``[[surveys]]`` lines for study.toml."""

@@ -86,6 +86,7 @@ def test_questionnaire_answers_follow_the_latent_traits(tmp_path):
     assert r("ipip50", "E", "extraversion") > 0.6
     assert r("ipip50", "ES", "neuroticism") < -0.6
     assert r("gaais", "positive", "ai_attitude") > 0.6
+    assert r("gaais", "negative", "ai_attitude") > 0.6  # reverse-keyed: fewer concerns
 
 
 def test_questionnaire1_is_a_google_sheets_workbook_matched_without_a_column_map(study):

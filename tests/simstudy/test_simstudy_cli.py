@@ -32,3 +32,14 @@ def test_run_smoke_writes_a_study(tmp_path):
                                       "--participants", "1", "--out", str(out)])
     assert result.exit_code == 0, result.output
     assert (out / "study.toml").is_file() and (out / "logs" / "S01.mcap").is_file()
+
+
+def test_missing_simulation_extra_is_one_line(tmp_path, monkeypatch):
+    import sys
+
+    monkeypatch.setitem(sys.modules, "torch", None)  # "import torch" now fails as if absent
+    for name in ("simstudy.protocol", "simstudy.sac"):
+        monkeypatch.delitem(sys.modules, name, raising=False)
+    result = CliRunner().invoke(app, ["run", "--preset", "smoke", "--out", str(tmp_path / "x")])
+    assert result.exit_code == 1
+    assert "simstudy needs torch" in result.output and "hrcstats[sim]" in result.output
