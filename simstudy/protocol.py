@@ -352,6 +352,11 @@ def run_study(cfg: StudyConfig, out: str | os.PathLike[str], *, seed: int = 0,
     out = Path(out)
     if (out / "study.toml").exists():
         raise SimStudyError(f"{out} already holds a study; choose another --out or delete it")
+    if out.exists() and not out.is_dir():
+        raise SimStudyError(f"{out} is a file; --out must name a new folder")
+    if out.is_dir() and any(out.iterdir()):
+        raise SimStudyError(f"{out} is a folder with other files in it; --out must name a new "
+                            "(or empty) folder")
     _check(cfg)
     partial = out.with_name(out.name + ".partial")
     checkpoint = partial / "checkpoint.pkl"

@@ -58,6 +58,14 @@ def test_resume_after_interruption_gives_the_same_folder(tmp_path, smoke_cfg, sm
 def test_refuses_to_overwrite_and_to_mix_checkpoints(tmp_path, smoke_cfg, smoke_study):
     with pytest.raises(SimStudyError, match="already holds a study"):
         run_study(smoke_cfg, smoke_study, seed=7)
+    (tmp_path / "file").write_text("x")
+    with pytest.raises(SimStudyError, match="is a file"):
+        run_study(smoke_cfg, tmp_path / "file", seed=7)
+    (tmp_path / "full").mkdir()
+    (tmp_path / "full" / "notes.txt").write_text("x")
+    with pytest.raises(SimStudyError, match="other files in it"):
+        run_study(smoke_cfg, tmp_path / "full", seed=7)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "full"]  # nothing left behind
     run_study(smoke_cfg, tmp_path / "s", seed=1, stop_after=1)
     with pytest.raises(SimStudyError, match="another configuration or seed"):
         run_study(smoke_cfg, tmp_path / "s", seed=2)
