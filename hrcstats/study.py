@@ -342,9 +342,11 @@ def _parse_teams(
 _CATEGORIES = {"phase": ["test", "train"], "outcome": ["win", "loss"]}
 
 
-def _team_tables(team: Participant, design: Design, kind: str, notes: list[str]):
+def _team_tables(team: Participant, design: Design, kind: str, notes: list[str],
+                 reader_notes: dict[str, list[str]]):
     run = _READERS[kind](team.source, position_tolerance_m=design.position_tolerance_m)
-    notes.extend(f"{team.id}: {n}" for n in run.notes)
+    for n in run.notes:
+        reader_notes.setdefault(n, []).append(team.id)
     game_frames, step_frames, phases_with_steps = [], [], []
     for phase, log in run.phases.items():
         g = log.games
@@ -493,15 +495,20 @@ def load_study(path: str | os.PathLike[str]) -> Study:
 
     tables: dict[bool, tuple[list, list]] = {False: ([], []), True: ([], [])}
     step_data: dict[str, tuple[str, ...]] = {}
+    reader_notes: dict[str, list[str]] = {}  # note -> the teams it is about
+    first_team_note = len(notes)
     for team in (*participants, *references):
         try:
-            g, s, phases = _team_tables(team, design, kind, notes)
+            g, s, phases = _team_tables(team, design, kind, notes, reader_notes)
         except DataError as e:
             problems.append(f"{team.id}: {e}")
             continue
         tables[team.is_reference][0].extend(g)
         tables[team.is_reference][1].extend(s)
         step_data[team.id] = phases
+    # the same remark about many runs (e.g. familiarisation games in every log) is said once
+    notes[first_team_note:first_team_note] = [f"{', '.join(ids)}: {n}"
+                                              for n, ids in reader_notes.items()]
     survey_results = None
     if surveys:
         from hrcstats.scoring import score_study_surveys

@@ -165,8 +165,8 @@ def read_mcap_log(path: str | os.PathLike[str], *, position_tolerance_m: float =
     notes: list[str] = []
     other = sorted(set(games_all["phase"]) - {"test", "train"})
     for phase in other:
-        notes.append(f"{path.name}: {int((games_all['phase'] == phase).sum())} {phase!r} games "
-                     "are not test or training games and are left out")
+        notes.append(f"{int((games_all['phase'] == phase).sum())} {phase!r} games are not test "
+                     "or training games and are left out")
     phases: dict[str, PhaseLog] = {}
     for phase in ("test", "train"):
         g = games_all[games_all["phase"] == phase].reset_index(drop=True)

@@ -31,6 +31,12 @@ def test_games_and_blocks_come_back(study):
     assert (g.loc[~win, "steps"] == 150).all() and (g.loc[~win, "score"] == 0).all()
 
 
+def test_familiarisation_games_are_one_note_for_all_participants(study):
+    fam = [n for n in study.notes if "'familiarisation' games" in n]
+    assert fam == ["S01, S02, S03: 1 'familiarisation' games are not test or training games and "
+                   "are left out"]
+
+
 def test_steps_match_games(study):
     s, g = study.steps, study.games
     counts = s.groupby(["participant", "phase", "game"], observed=True).size()
