@@ -123,14 +123,17 @@ class _LoopState:
     v: np.ndarray
     stop: np.ndarray
     count: np.ndarray
+    acc: np.ndarray
+    """the accelerations in force at the end of the last decision (the latched commands)"""
 
 
 def _new_loop(n: int) -> _LoopState:
-    return _LoopState(np.zeros((n, 2)), np.zeros((n, 2), bool), np.zeros((n, 2), np.int64))
+    return _LoopState(np.zeros((n, 2)), np.zeros((n, 2), bool), np.zeros((n, 2), np.int64),
+                      np.zeros((n, 2)))
 
 
 def command_chunk(cfg: GameConfig, loop: _LoopState, p0: np.ndarray, acc: np.ndarray,
-                  slots: np.ndarray) -> np.ndarray:
+                  slots: np.ndarray, switch: np.ndarray | None = None) -> np.ndarray:
     """Run the 125 Hz command loop over one 0.2 s decision for the given slots.
 
     The loop checks the boundary against the EE position it predicts from its own integrated
@@ -145,24 +148,59 @@ def command_chunk(cfg: GameConfig, loop: _LoopState, p0: np.ndarray, acc: np.nda
     p0
         EE positions of the slots at the start of the decision, ``(k, 2)``.
     acc
-        Commanded accelerations of the slots, ``(k, 2)`` (x: agent, y: human), constant over
-        the decision.
+        Commanded accelerations of the slots, ``(k, 2)`` (x: agent, y: human).
     slots
         Indices of the slots that play.
+    switch
+        Cycle of the decision (0-24) from which ``acc`` applies, ``(k, 2)``; before it the
+        previous decision's accelerations still hold (a key pressed part-way through the
+        200 ms). ``None``: from the first cycle.
 
     Returns
     -------
     numpy.ndarray
         Velocity commands, ``(cycles_per_step, k, 2)``.
     """
+    n_c, dt = cfg.cycles_per_step, cfg.cycle_s
+    v0, stop0, count0 = loop.v[slots], loop.stop[slots], loop.count[slots]
+    if switch is None or not np.any(switch):
+        out, stop, count = _segment(cfg, p0, v0, stop0, count0, acc)
+    else:
+        # two segments with constant accelerations: the old ones up to the switch, then the new
+        first, stop1, count1 = _segment(cfg, p0, v0, stop0, count0, loop.acc[slots])
+        at = np.maximum(switch - 1, 0)[None]  # the last cycle of the first segment
+        began = switch > 0
+        v_s = np.where(began, np.take_along_axis(first, at, 0)[0], v0)
+        stop_s = np.where(began, np.take_along_axis(stop1, at, 0)[0], stop0)
+        count_s = np.where(began, np.take_along_axis(count1, at, 0)[0], count0)
+        p_s = p0 + np.where(began, dt * np.take_along_axis(np.cumsum(first, 0), at, 0)[0], 0.0)
+        second, stop2, count2 = _segment(cfg, p_s, v_s, stop_s, count_s, acc)
+        c = np.arange(n_c)[:, None, None]
+        shifted = np.clip(c - switch, 0, n_c - 1)  # cycle c is cycle c - switch of the second
+        out = np.where(c < switch, first, np.take_along_axis(second, shifted, 0))
+        stop = np.where(c < switch, stop1, np.take_along_axis(stop2, shifted, 0))
+        count = np.where(c < switch, count1, np.take_along_axis(count2, shifted, 0))
+    loop.v[slots] = out[-1]
+    loop.stop[slots] = stop[-1]
+    loop.count[slots] = count[-1]
+    loop.acc[slots] = acc
+    return out
+
+
+def _segment(cfg: GameConfig, p0: np.ndarray, v0: np.ndarray, stop0: np.ndarray,
+             count0: np.ndarray, acc: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The command loop over one decision's cycles with constant accelerations, in closed form.
+
+    With constant accelerations there is at most one stop and one release per axis (after a
+    release the count restarts at 0 and needs 51 cycles, more than the 25 of a decision).
+    ``_command_chunk_loop`` is the literal loop; a test holds the two equal.
+
+    Returns the velocity command, the stop flag and the cycle count after every cycle, each
+    ``(cycles_per_step, k, 2)``.
+    """
     lo, hi = cfg.lows, cfg.highs
     centre = (lo + hi) / 2
     n_c, dt, vmax = cfg.cycles_per_step, cfg.cycle_s, cfg.max_velocity
-    v0, stop0, count0 = loop.v[slots], loop.stop[slots], loop.count[slots]
-    # The accelerations are constant over a decision, so the loop has a closed form: at most
-    # one stop and one release per axis (after a release the count restarts at 0 and needs 51
-    # cycles, more than the 25 of a decision). ``_command_chunk_loop`` is the literal loop; a
-    # test holds the two equal.
     c = np.arange(n_c)[:, None, None]  # 0-based cycle index
     dta = dt * acc
     blocked = np.where(p0 < centre, acc <= 0, acc >= 0)
@@ -178,29 +216,27 @@ def command_chunk(cfg: GameConfig, loop: _LoopState, p0: np.ndarray, acc: np.nda
     out = np.where(c < first, ramp,
                    np.where(blocked, 0.0, np.clip(after * dta, -vmax, vmax)))
     out = np.where(held, 0.0, out)
-    last = n_c - 1
-    stop_end = held | (hit & (blocked | (first == last)))
-    count_end = np.where(held, 0, np.where(stop0, n_c - 1, count0 + n_c))
-    count_end = np.where(hit & (first < last), np.where(blocked, 0, last - first - 1),
-                         count_end)
-    loop.v[slots] = out[-1]
-    loop.stop[slots] = stop_end
-    loop.count[slots] = count_end
-    return out
+    stop = held | (hit & (c >= first) & (blocked | (c == first)))
+    count = np.where(held, 0, np.where(stop0, c, count0 + c + 1))
+    count = np.where(hit & (c > first), np.where(blocked, 0, c - first - 1), count)
+    return out, stop, count
 
 
 def _command_chunk_loop(cfg: GameConfig, loop: _LoopState, p0: np.ndarray, acc: np.ndarray,
-                        slots: np.ndarray) -> np.ndarray:
+                        slots: np.ndarray, switch: np.ndarray | None = None) -> np.ndarray:
     """The command loop of ``acc_control_sign.cpp``, cycle by cycle (reference for tests)."""
     lo, hi = cfg.lows, cfg.highs
     centre = (lo + hi) / 2
     v, stop = loop.v[slots].copy(), loop.stop[slots].copy()
     count, p = loop.count[slots].copy(), p0.copy()
+    before = loop.acc[slots].copy()
+    switch = np.zeros(acc.shape, np.int64) if switch is None else switch
     out = np.empty((cfg.cycles_per_step, *p0.shape))
     for c in range(cfg.cycles_per_step):
+        a = np.where(c < switch, before, acc)
         count += 1
-        v = np.clip(v + cfg.cycle_s * acc, -cfg.max_velocity, cfg.max_velocity)
-        if_stopped_blocked = np.where(p < centre, acc <= 0, acc >= 0)
+        v = np.clip(v + cfg.cycle_s * a, -cfg.max_velocity, cfg.max_velocity)
+        if_stopped_blocked = np.where(p < centre, a <= 0, a >= 0)
         hold = stop & if_stopped_blocked
         v = np.where(hold, 0.0, v)  # a stopped axis rests until the command points inward
         count = np.where(stop, 0, count)
@@ -211,6 +247,7 @@ def _command_chunk_loop(cfg: GameConfig, loop: _LoopState, p0: np.ndarray, acc: 
         out[c] = v
         p = p + cfg.cycle_s * v
     loop.v[slots], loop.stop[slots], loop.count[slots] = v, stop, count
+    loop.acc[slots] = acc
     return out
 
 
@@ -331,6 +368,7 @@ class TeamGame:
         self.loop.v[slots] = 0.0
         self.loop.stop[slots] = False
         self.loop.count[slots] = 0
+        self.loop.acc[slots] = 0.0
         self.steps[slots] = 0
         self.start[slots] = starts
         return reached
@@ -339,13 +377,21 @@ class TeamGame:
         p, v = self.backend.state(slots)
         return np.concatenate([p, v], axis=1)
 
-    def step(self, slots: np.ndarray, agent_action: np.ndarray,
-             human_acc: np.ndarray) -> StepResult:
-        """One 0.2 s decision for ``slots``: agent action (0, 1, 2) and human acceleration."""
+    def step(self, slots: np.ndarray, agent_action: np.ndarray, human_acc: np.ndarray,
+             human_switch: np.ndarray | None = None) -> StepResult:
+        """One 0.2 s decision for ``slots``: agent action (0, 1, 2) and human acceleration.
+
+        ``human_switch`` is the 8 ms cycle (0-24) of the decision at which the human's new
+        command takes effect (a key pressed part-way through); ``None``: at once. The agent's
+        action applies from the first cycle.
+        """
         slots = np.asarray(slots)
         obs = self.observe(slots)
         acc = np.stack([AGENT_ACCELERATIONS[agent_action], human_acc], axis=1)
-        commands = command_chunk(self.cfg, self.loop, obs[:, :2], acc, slots)
+        switch = None
+        if human_switch is not None:
+            switch = np.stack([np.zeros(len(slots), np.int64), human_switch], axis=1)
+        commands = command_chunk(self.cfg, self.loop, obs[:, :2], acc, slots, switch)
         p, v = self.backend.track(slots, commands)
         next_obs = np.concatenate([p, v], axis=1)
         self.steps[slots] += 1

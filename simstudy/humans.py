@@ -1,8 +1,10 @@
 """Simulated participants: a keyboard controller on the human's axis (y), for many at once.
 
-Each participant presses one of three latched keys (+a, 0, -a; the real game's "i", "k", "m")
-once per 0.2 s decision, looking at the EE state with a reaction delay. The controller is a
-bang-bang tracker of a desired velocity that points to the goal:
+Each participant chooses one of three latched keys (+a, 0, -a; the real game's "i", "k", "m")
+once per 0.2 s decision, looking at the EE state with a reaction delay; a changed key is pressed
+at a random 8 ms cycle of the decision, since real presses fall anywhere in the 125 Hz loop (so
+velocities are not multiples of a * 0.2 s). The controller is a bang-bang tracker of a desired
+velocity that points to the goal:
 
 ``v_des = clip(gain * (y_goal - y), -v_cap, v_cap)``; press ``sign(v_des - vy)`` when the mismatch
 is larger than a hysteresis band, and with probability ``lag`` keep the latched key instead of
@@ -93,15 +95,15 @@ class ControllerParams:
 
     gain: tuple[float, float] = (0.8, 2.0)
     """gain of the desired velocity toward the goal (1/s), novice -> expert"""
-    v_cap: tuple[float, float] = (0.08, 0.05)
+    v_cap: tuple[float, float] = (0.068, 0.04)
     """largest desired speed (m/s) before practice"""
-    pace_drop: float = 0.6
+    pace_drop: float = 0.7
     """share of the speed cap that practice takes away, scaled by the learning progress
     (participants learn not to rush ahead of the agent: the real No-TL mean |vy| falls from
     0.049 to 0.033 m/s over the test blocks while their wins rise)"""
-    hysteresis: tuple[float, float] = (0.03, 0.005)
+    hysteresis: tuple[float, float] = (0.025, 0.003)
     """band of velocity mismatch inside which the latched key is kept (m/s)"""
-    lag: tuple[float, float] = (0.65, 0.05)
+    lag: tuple[float, float] = (0.5, 0.02)
     """probability of not reacting at a decision"""
     noise: tuple[float, float] = (0.08, 0.015)
     """probability of a random key"""
@@ -143,8 +145,13 @@ class HumanTeam:
         self.history[slots] = obs[:, None, [1, 3]]
 
     def act(self, slots: np.ndarray, obs: np.ndarray,
-            rngs: list[np.random.Generator]) -> tuple[np.ndarray, np.ndarray]:
-        """Keys for this decision. Returns ``(key in {-1,0,1}, acceleration m/s^2)``."""
+            rngs: list[np.random.Generator]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Keys for this decision.
+
+        Returns ``(key in {-1,0,1}, acceleration m/s^2, switch)``: a changed key is pressed at
+        a uniformly random 8 ms cycle ``switch`` (0-24) of the 200 ms decision, as real key
+        presses fall anywhere in the 125 Hz loop; unchanged keys have ``switch`` 0.
+        """
         h = self.history[slots]
         h[:, 1:] = h[:, :-1].copy()
         h[:, 0] = obs[:, [1, 3]]
@@ -161,7 +168,7 @@ class HumanTeam:
         wanted = np.where(mismatch > band, 1, np.where(mismatch < -band, -1, 9))
         key = self.key[slots].copy()
         settle = (np.abs(err) < prm.at("release_distance", s)) & (np.abs(vy) < 0.01)
-        u = np.array([r.random(4) for r in (rngs[i] for i in slots)])
+        u = np.array([r.random(5) for r in (rngs[i] for i in slots)])
         react = u[:, 0] >= prm.at("lag", s)
         key = np.where(react & (wanted != 9), wanted, key)
         key = np.where(react & (wanted == 9) & (u[:, 3] < prm.at("coast", s)), 0, key)
@@ -169,5 +176,6 @@ class HumanTeam:
         noisy = u[:, 1] < prm.at("noise", s)
         random_key = np.floor(u[:, 2] * 3).astype(np.int64) - 1
         key = np.where(noisy, random_key, key)
+        switch = np.where(key != self.key[slots], np.floor(u[:, 4] * 25).astype(np.int64), 0)
         self.key[slots] = key
-        return key, key * self.acceleration
+        return key, key * self.acceleration, switch

@@ -37,7 +37,7 @@ from simstudy.sac import DiscreteSAC, SACConfig
 __all__ = ["PRESETS", "ProtocolConfig", "StudyConfig", "StudyRecords", "preset", "run_study"]
 
 BackendName = Literal["mujoco", "kinematic"]
-CHECKPOINT_FORMAT = 2
+CHECKPOINT_FORMAT = 3
 """Version of the checkpoint contents; raised whenever they change, so that an old checkpoint is
 refused with an explanation instead of failing half-way through a restore."""
 
@@ -247,7 +247,7 @@ class _Run:
                 break
             obs = game.observe(slots)
             t0 = time.perf_counter()
-            key, human_acc = self.humans.act(slots, obs, self.human_rngs)
+            key, human_acc, switch = self.humans.act(slots, obs, self.human_rngs)
             t1 = time.perf_counter()
             if agent_mode == "random":
                 action = np.array([self.action_rngs[i].integers(3) for i in slots])
@@ -256,7 +256,7 @@ class _Run:
             else:
                 action = np.zeros(len(slots), np.int64)
             t2 = time.perf_counter()
-            res = game.step(slots, action, human_acc)
+            res = game.step(slots, action, human_acc, switch)
             t3 = time.perf_counter()
             self.timing["human"] += t1 - t0
             self.timing["action"] += t2 - t1

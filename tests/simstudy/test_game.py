@@ -85,7 +85,8 @@ def test_reset_loop_ends_within_half_a_millimetre():
     assert 0 < np.linalg.norm(end - start) < 0.0005
 
 
-def test_closed_form_command_loop_equals_the_cycle_loop():
+@pytest.mark.parametrize("mid_decision_keys", [False, True])
+def test_closed_form_command_loop_equals_the_cycle_loop(mid_decision_keys):
     from copy import deepcopy
 
     from simstudy.game import _command_chunk_loop, _new_loop, command_chunk
@@ -98,10 +99,11 @@ def test_closed_form_command_loop_equals_the_cycle_loop():
     stops = 0
     for _ in range(60):  # random play near and away from the walls, stops and releases
         acc = rng.choice([-0.2, 0.0, 0.2], (n, 2))
+        switch = rng.integers(0, 25, (n, 2)) if mid_decision_keys else None
         loop_b = deepcopy(loop_a)
         slots = np.arange(n)
-        a = command_chunk(cfg, loop_a, p, acc, slots)
-        b = _command_chunk_loop(cfg, loop_b, p, acc, slots)
+        a = command_chunk(cfg, loop_a, p, acc, slots, switch)
+        b = _command_chunk_loop(cfg, loop_b, p, acc, slots, switch)
         np.testing.assert_allclose(a, b, atol=1e-12)
         np.testing.assert_array_equal(loop_a.stop, loop_b.stop)
         np.testing.assert_array_equal(loop_a.count, loop_b.count)

@@ -43,10 +43,12 @@ def _familiarisation_wins(profile: HumanProfile, games: int = 6) -> float:
         s = np.flatnonzero(alive)
         if not len(s):
             break
-        key, acc = humans.act(s, game.observe(s), rngs)
+        before = humans.key[s].copy()
+        key, acc, switch = humans.act(s, game.observe(s), rngs)
         keys |= set(key.tolist())
         np.testing.assert_allclose(np.abs(acc), np.abs(key) * 0.1)
-        res = game.step(s, np.zeros(len(s), np.int64), acc)
+        assert ((switch >= 0) & (switch < 25)).all() and (switch[key == before] == 0).all()
+        res = game.step(s, np.zeros(len(s), np.int64), acc, switch)
         won[s[res.won]] = True
         alive[s[res.done]] = False
     assert keys <= {-1, 0, 1}
