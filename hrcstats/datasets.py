@@ -133,11 +133,6 @@ def _likert(inst: Instrument, rng: np.random.Generator, trait: dict[str, float],
     return answers
 
 
-def _label(inst: Instrument, value: float, language: str) -> str:
-    anchor = next(a for a in inst.scale.anchors if a.value == value)
-    return anchor.el if language == "el" else anchor.en
-
-
 def _csv_text(rows: list[list[str]]) -> str:
     def cell(v: str) -> str:
         return '"' + v.replace('"', '""') + '"' if any(c in v for c in ',"\n') else v
@@ -170,7 +165,7 @@ def _write_surveys(folder: Path, rng: np.random.Generator, teams: list[_Team],
         for inst in (ipip, pvq, gaais):
             subscale_of = {i: sub.id for sub in inst.subscales for i in sub.items}
             answers = _likert(inst, rng, trait, subscale_of)
-            row += [_label(inst, answers[item.id], "el") for item in inst.items]
+            row += [inst.scale.anchor_label(answers[item.id], "el") for item in inst.items]
         rows.append(row)
     (surveys / "questionnaire1.csv").write_text(_csv_text(rows), encoding="utf-8")
     # Judgement of control after every test block: one column per block.

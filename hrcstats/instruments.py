@@ -161,6 +161,15 @@ class Scale:
                     out[m.group(2)] = a.value
         return out
 
+    def anchor_label(self, value: float, language: str) -> str:
+        """The label of the point ``value`` in ``language`` (``"en"`` or ``"el"``), as a survey
+        tool would export the answer; the inverse of :meth:`label_values`."""
+        for a in self.anchors:
+            label = {"en": a.en, "el": a.el}.get(language, "")
+            if a.value == value and label:
+                return label
+        raise KeyError(f"the scale has no {language!r} label for {_fmt(value)}")
+
     def describe(self) -> str:
         lo, hi = _fmt(self.min), _fmt(self.max)
         ends = [a for a in self.anchors if a.value in (self.min, self.max)]

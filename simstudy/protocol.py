@@ -37,7 +37,7 @@ from simstudy.sac import DiscreteSAC, SACConfig
 __all__ = ["PRESETS", "ProtocolConfig", "StudyConfig", "StudyRecords", "preset", "run_study"]
 
 BackendName = Literal["mujoco", "kinematic"]
-CHECKPOINT_FORMAT = 3
+CHECKPOINT_FORMAT = 4
 """Version of the checkpoint contents; raised whenever they change, so that an old checkpoint is
 refused with an explanation instead of failing half-way through a restore."""
 
@@ -201,13 +201,13 @@ class _Run:
 
     # -------------------------------------------------------------- checkpoints
     def snapshot(self, backend) -> bytes:
+        # The humans' keys, delay lines, skill and pace are not kept: every play() sets them
+        # for all slots before the first decision.
         state = {
             "stage": self.stage, "test_count": self.test_count, "clock": self.clock,
             "records": self.records, "agent": self.agent.state(),
             "rngs": [[r.bit_generator.state for r in rs] for rs in
                      (self.start_rngs, self.human_rngs, self.action_rngs)],
-            "humans": (self.humans.key, self.humans.history, self.humans.skill,
-                       self.humans.pace),
             "backend": backend.snapshot(),
         }
         return pickle.dumps(state, protocol=5)
@@ -222,8 +222,6 @@ class _Run:
                           strict=True):
             for r, s in zip(rs, ss, strict=True):
                 r.bit_generator.state = s
-        (self.humans.key, self.humans.history, self.humans.skill,
-         self.humans.pace) = state["humans"]
         backend.restore(state["backend"])
 
     # -------------------------------------------------------------- playing

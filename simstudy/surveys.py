@@ -88,10 +88,6 @@ def _answers(inst: Instrument, level: dict[str, float], spread: float,
     return out
 
 
-def _label(inst: Instrument, value: int) -> str:
-    return next(a.el for a in inst.scale.anchors if a.value == value)
-
-
 def _demographics(inst: Instrument, traits: dict[str, float], rng: np.random.Generator,
                   ) -> list[object]:
     """The answers to :data:`_DEMOGRAPHICS` (Greek category labels; age a number)."""
@@ -208,9 +204,9 @@ def write_surveys(folder: Path, records: StudyRecords, seed: int) -> list[str]:
                            0.5, rng, {"positive", "negative"})
         rows1.append([sessions[i] - timedelta(minutes=20), records.ids[i],
                       *_demographics(demographics, t, rng),
-                      *[_label(ipip, ipip_a[item.id]) for item in ipip.items],
+                      *[ipip.scale.anchor_label(ipip_a[item.id], "el") for item in ipip.items],
                       *[pvq_a[item.id] for item in pvq.items],
-                      *[_label(gaais, gaais_a[item.id]) for item in gaais.items]])
+                      *[gaais.scale.anchor_label(gaais_a[item.id], "el") for item in gaais.items]])
     _write_xlsx(folder / "surveys" / "questionnaire1.xlsx", _SHEET, header, rows1,
                 when=sessions[-1] + timedelta(days=1))
 
@@ -246,8 +242,8 @@ def write_surveys(folder: Path, records: StudyRecords, seed: int) -> list[str]:
                   "q2_x2": str(rng.choice(_RESPONSIBLE, p=[0.6, 0.25, 0.15])),
                   "q2_x3": ""}  # open comments: most people leave them empty
         rows2.append([_forms_stamp(end), records.ids[i],
-                      *[extras[item.id] if item.type != "likert" else _label(q2, q2_a[item.id])
-                        for item in q2.items]])
+                      *[q2.scale.anchor_label(q2_a[item.id], "el") if item.type == "likert"
+                        else extras[item.id] for item in q2.items]])
     _write_csv(folder / "surveys" / "questionnaire2.csv",
                ["Χρονική σήμανση", "Κωδικός συμμετέχοντα", *[item.id for item in q2.items]], rows2)
 

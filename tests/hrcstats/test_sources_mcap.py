@@ -37,22 +37,7 @@ float64 human_acc
 float64 agent_acc
 """
 # a non-flat variant of the step message (nested type): read through mcap-ros2-support
-STEP_NESTED = """builtin_interfaces/Time stamp
-string phase
-uint32 game
-uint32 step
-float64 x
-float64 y
-float64 vx
-float64 vy
-float64 x_next
-float64 y_next
-float64 human_action
-int8 agent_action
-float64 human_acc
-float64 agent_acc
-Extra extra
-""" + SEP + """
+STEP_NESTED = STEP + "Extra extra\n" + SEP + """
 MSG: demo_msgs/Extra
 float64 value
 """
