@@ -10,8 +10,15 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 import pytest
+from hypothesis import settings
 
 matplotlib.use("Agg")
+
+# Property tests draw the same examples on every run (a CI run cannot fail by chance);
+# `pytest --hypothesis-profile=explore` searches new ones.
+settings.register_profile("deterministic", derandomize=True)
+settings.register_profile("explore", derandomize=False)
+settings.load_profile("deterministic")
 
 REPO = Path(__file__).resolve().parent.parent
 SHARED_DATA = Path(

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 from scipy import stats
 
@@ -181,6 +181,7 @@ def test_row_order_and_relabelling_change_nothing(design, tr):
 def test_two_groups_tr0_between_is_welch_t_squared(seed, n1, n2, K):
     # with unequal n the df identity needs each group's own h (WRS2 uses group 1's h for
     # both); the statistic itself (c = 1 for k = 1) holds either way
+    assume(n1 + n2 - 2 >= K)  # else the K - 1 within contrasts make the design singular
     data = _mixed(np.random.default_rng(seed), n=(n1, n2), K=K)
     res = robust_mixed_anova(data, dv="y", between="group", within="block",
                              subject="subject", tr=0.0, df_correction="per_group")
