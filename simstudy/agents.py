@@ -10,7 +10,7 @@ depend on which other conditions share the study.
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -39,11 +39,14 @@ class TeamAgents:
         Target entropy of each team's agent (nats).
     device
         Where the SAC model trains (the AMAC model always on the CPU).
+    processes
+        Processes the SAC model's training is sharded over (:mod:`simstudy.sharding`; the
+        same bits for any number); ``"auto"``: the usable cores.
     """
 
     def __init__(self, conditions: list[Any], sac_config: SACConfig,
                  rngs: list[np.random.Generator], target_entropy: np.ndarray,
-                 device: str = "cpu") -> None:
+                 device: str = "cpu", processes: int | Literal["auto"] = 1) -> None:
         self.n = len(conditions)
         amac = np.array([c.transfer == "amac" for c in conditions], bool)
         self.sac_slots = np.flatnonzero(~amac)
@@ -57,7 +60,8 @@ class TeamAgents:
         if len(self.sac_slots):
             self.sac = DiscreteSAC(len(self.sac_slots), sac_config,
                                    [rngs[i] for i in self.sac_slots],
-                                   target_entropy[self.sac_slots], device=device)
+                                   target_entropy[self.sac_slots], device=device,
+                                   processes=processes)
             lfd = [conditions[i].lfd if conditions[i].transfer == "lfd" else None
                    for i in self.sac_slots]
             if any(x is not None for x in lfd):

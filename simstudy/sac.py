@@ -282,6 +282,24 @@ def _twin_sum(x: torch.Tensor, n: int) -> torch.Tensor:
     return x[:n] + x[n:]
 
 
+@dataclass(frozen=True)
+class _Session:
+    """The data of one offline session of :meth:`DiscreteSAC.train` (or of a shard of it)."""
+
+    data: torch.Tensor
+    """every agent's packed rows ``[N, M + D, width]``: its own, then its demonstrations"""
+    m_own: int
+    """where the demonstration rows start"""
+    sizes: np.ndarray
+    """transitions of each agent's own"""
+    demo_sizes: np.ndarray
+    """demonstrations of each agent"""
+    share: np.ndarray
+    """each agent's demonstration share"""
+    updates: int
+    chunk: int
+
+
 class DiscreteSAC:
     """N discrete-SAC agents trained as one batched model.
 
@@ -303,6 +321,12 @@ class DiscreteSAC:
     workers
         Threads that compute the gradients of the groups of agents at the same time during
         :meth:`train` (torch's kernels release Python's lock).
+    processes
+        Processes that :meth:`train` shards the agents over, one torch thread each
+        (:mod:`simstudy.sharding`): the same bits as one process, about P times as fast on P
+        idle cores. ``"auto"``: the usable cores, at most one per agent. One process wherever
+        child processes cannot be started (a daemonic process such as a dask worker) or the
+        model is not on the CPU.
 
     Notes
     -----
@@ -321,7 +345,8 @@ class DiscreteSAC:
     def __init__(self, n_agents: int, config: SACConfig,
                  rngs: list[np.random.Generator],
                  target_entropy: np.ndarray | None = None,
-                 device: torch.device | str = "cpu", workers: int = 1) -> None:
+                 device: torch.device | str = "cpu", workers: int = 1,
+                 processes: int | Literal["auto"] = 1) -> None:
         if len(rngs) != n_agents:
             raise ValueError(f"need one generator per agent: {n_agents} agents, {len(rngs)} rngs")
         self.n = n_agents
@@ -337,6 +362,12 @@ class DiscreteSAC:
         if workers < 1:
             raise ValueError(f"workers must be at least 1, got {workers}")
         self.workers = workers
+        if processes != "auto" and (isinstance(processes, bool) or not isinstance(processes, int)
+                                    or processes < 1):
+            raise ValueError(f"processes must be a whole number >= 1 or 'auto', got "
+                             f"{processes!r}")
+        self.processes = processes
+        """processes that :meth:`train` shards the agents over (:mod:`simstudy.sharding`)"""
         per_agent = (4 * (config.hidden + 1) * config.batch_size
                      * torch.finfo(self.dtype).bits // 8)  # critics + targets, one layer
         groups = max(workers, math.ceil(n_agents * per_agent / _GROUP_BYTES))
@@ -357,19 +388,27 @@ class DiscreteSAC:
             for t, s in zip(self.target.parameters(), self.critic.parameters(), strict=True):
                 t.requires_grad_(False)
                 t.copy_(s)
-        self.log_alpha = torch.zeros(n_agents, dtype=self.dtype, device=self.device,
-                                     requires_grad=True)
+        # log(alpha) of agent i is ``_alpha_param[i, 0]``; the row is padded to _PAD entries
+        # for the reason the biases are (a lone [N] vector puts some agents in the fused Adam
+        # kernel's vector body and others in its scalar tail, which differ in the last bit)
+        self._alpha_param = torch.zeros((n_agents, _PAD), dtype=self.dtype, device=self.device,
+                                        requires_grad=True)
         eps = config.adam_eps
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, eps=eps,
                                           fused=True)
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=config.critic_lr,
                                            eps=eps, fused=True)
-        self.alpha_opt = torch.optim.Adam([self.log_alpha], lr=config.alpha_lr, eps=eps,
+        self.alpha_opt = torch.optim.Adam([self._alpha_param], lr=config.alpha_lr, eps=eps,
                                           fused=True)
         self.target_entropy = torch.tensor(entropy, dtype=self.dtype, device=self.device)
         self.buffer = ReplayBuffer(n_agents, config.obs_dim, config.buffer_size)
         self.demos = ReplayBuffer(n_agents, config.obs_dim, config.buffer_size)
         """demonstration transitions of each agent (empty without LfD)"""
+
+    @property
+    def log_alpha(self) -> torch.Tensor:
+        """log(alpha) of every agent, ``[N]`` (a view of the trained, padded parameter)."""
+        return self._alpha_param[:, 0]
 
     # ------------------------------------------------------------------ forward passes
     def _policy(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -416,8 +455,8 @@ class DiscreteSAC:
                 for k, t in enumerate(getattr(self, name).parameters()):
                     t[rows] = torch.as_tensor(arrays[f"{name}.{k}"], dtype=self.dtype,
                                               device=self.device)
-            self.log_alpha[[agent]] = torch.as_tensor(arrays["log_alpha"], dtype=self.dtype,
-                                                      device=self.device)
+            self._alpha_param[[agent], 0] = torch.as_tensor(
+                arrays["log_alpha"], dtype=self.dtype, device=self.device)
 
     def policy(self, agent: int, **meta: Any) -> Policy:
         """Agent ``agent``'s actor as a :class:`~simstudy.policy.Policy` (float64 copy)."""
@@ -430,13 +469,15 @@ class DiscreteSAC:
     # ------------------------------------------------------------------ training
     def train(self, updates: int, chunk: int = 500,
               on_chunk: Callable[[int, int], None] | None = None,
-              demo_share: np.ndarray | None = None) -> SessionStats:
+              demo_share: np.ndarray | None = None,
+              processes: int | Literal["auto"] | None = None) -> SessionStats:
         """Run ``updates`` gradient updates of every agent on its own replay buffer.
 
         ``demo_share`` (one value per agent, default 0) is the share ``p`` of the agent's
         mini-batch drawn from its demonstration buffer: ``int(B p)`` demonstration and
         ``int(B (1 - p))`` own transitions. Replay indices are drawn ``chunk`` updates at a
         time; ``on_chunk(done, updates)`` is called after each chunk (for progress displays).
+        ``processes`` overrides the model's :attr:`processes` for this session.
         """
         share = np.zeros(self.n) if demo_share is None else np.asarray(demo_share, float)
         if share.shape != (self.n,) or np.any((share < 0) | (share > 1)):
@@ -457,9 +498,29 @@ class DiscreteSAC:
         own = self.buffer.packed(self.dtype, self.cfg.gamma, nstep, demo=False)
         demo = self.demos.packed(self.dtype, self.cfg.gamma, nstep, demo=True)
         # [N, M + D, width]: own rows, then demonstrations
-        data = torch.cat([own, demo], 1).to(self.device)
+        session = _Session(torch.cat([own, demo], 1), own.shape[1], sizes.copy(),
+                           demo_sizes.copy(), share, updates, chunk)
+        from simstudy.sharding import shard_bounds, train_sharded
+
+        bounds = shard_bounds(self.n, self.processes if processes is None else processes,
+                              self.device)
+        if len(bounds) == 1:
+            sums = self._run(session, on_chunk)
+        else:
+            sums = train_sharded(self, bounds, session, on_chunk)
+        mean = (sums / min(updates, 100)).cpu().numpy()
+        return SessionStats(updates, mean[0], mean[1], mean[2], mean[3])
+
+    def _run(self, session: _Session,
+             on_chunk: Callable[[int, int], None] | None = None) -> torch.Tensor:
+        """The updates of a session (:meth:`train`) for all agents of this model; returns the
+        sums of their ``[4, N]`` statistics over the last 100 updates."""
+        bs, updates, chunk = self.cfg.batch_size, session.updates, session.chunk
+        n_demo = (bs * session.share).astype(np.int64)
+        n_own = (bs * (1.0 - session.share)).astype(np.int64)
+        sizes, demo_sizes, m_own = session.sizes, session.demo_sizes, session.m_own
+        data = session.data.to(self.device)
         n, m_all, width = data.shape
-        m_own = own.shape[1]
         rows = data.reshape(n * m_all, width)  # agent i's rows are i*m_all .. i*m_all + m_all-1
         first_row = np.arange(n)[:, None] * m_all
         # each agent's rows count by 1 / (rows it drew); padding rows (beyond them) weigh 0
@@ -467,7 +528,7 @@ class DiscreteSAC:
         weight = torch.zeros(n, bs, dtype=self.dtype, device=self.device)
         for i in range(n):
             weight[i, : drawn[i]] = 1.0 / float(drawn[i])
-        sums = torch.zeros(4, self.n, dtype=torch.float64, device=self.device)
+        sums = torch.zeros(4, n, dtype=torch.float64, device=self.device)
         logged = min(updates, 100)  # the session's statistics: means over its last 100 updates
         done_updates = 0
         self._pool = (ThreadPoolExecutor(self.workers)
@@ -498,8 +559,7 @@ class DiscreteSAC:
             if self._pool is not None:
                 self._pool.shutdown()
             self._pool = None
-        mean = (sums / logged).cpu().numpy()
-        return SessionStats(updates, mean[0], mean[1], mean[2], mean[3])
+        return sums
 
     def _soft_value(self, p: torch.Tensor, logp: torch.Tensor, q_targ: torch.Tensor,
                     alpha: torch.Tensor) -> torch.Tensor:
@@ -645,7 +705,8 @@ class DiscreteSAC:
         self._put(self.actor.parameters(), actor_grads, lo, hi, twins=False)
         entropy = (-(p * logp).sum(1) * weight).sum(-1)  # [n], mean over the drawn rows
         # TEMPERATURE training: d/d log_alpha of -log_alpha (H_target - H)
-        self._put([self.log_alpha], [entropy - self.target_entropy[lo:hi]], lo, hi, twins=False)
+        self._put([self._alpha_param], [(entropy - self.target_entropy[lo:hi])[:, None]], lo, hi,
+                  twins=False)
         return torch.stack([ctx["critic_loss"], actor_loss, alpha[:, 0, 0], entropy])
 
     def _critic_weights(self, net: _Stack, lo: int, hi: int) -> list[torch.Tensor]:
@@ -697,7 +758,7 @@ class DiscreteSAC:
                 p.grad[(slice(lo, hi), *tail)] = g
 
     def _all_parameters(self) -> list[torch.Tensor]:
-        return [*self.actor.parameters(), *self.critic.parameters(), self.log_alpha]
+        return [*self.actor.parameters(), *self.critic.parameters(), self._alpha_param]
 
     def _weights(self, name: str) -> torch.Tensor:
         return torch.as_tensor(getattr(self.losses, name), dtype=self.dtype, device=self.device)
@@ -722,7 +783,7 @@ class DiscreteSAC:
             for name in ("actor", "critic", "target"):
                 for t, v in zip(getattr(self, name).parameters(), state[name], strict=True):
                     t.copy_(v)
-            self.log_alpha.copy_(state["log_alpha"])
+            self._alpha_param[:, 0] = state["log_alpha"]
         for o, s in zip((self.actor_opt, self.critic_opt, self.alpha_opt), state["opt"],
                         strict=True):
             o.load_state_dict(s)

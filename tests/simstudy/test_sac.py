@@ -157,8 +157,8 @@ def test_hand_written_gradients_equal_autograd(activation, dueling):
                                 getattr(ref, name).parameters(), strict=True):
             np.testing.assert_allclose(mine.grad.numpy(), theirs.grad.numpy(), rtol=1e-9,
                                        atol=1e-13)
-    np.testing.assert_allclose(model.log_alpha.grad.numpy(), ref.log_alpha.grad.numpy(),
-                               rtol=1e-12)
+    np.testing.assert_allclose(model._alpha_param.grad[:, 0].numpy(),
+                               ref._alpha_param.grad[:, 0].numpy(), rtol=1e-12)
     assert np.abs(model.critic.parameters()[0].grad.numpy()).max() > 1e-3  # not all zero
 
 
