@@ -106,18 +106,25 @@ def _games(study: Study, phase: Phase, normalize: Normalization) -> pd.DataFrame
 def _table_command(build: Callable[[pd.DataFrame], pd.DataFrame], study: Path, phase: Phase,
                    normalize: Normalization, out: Path | None) -> None:
     with _user_errors():
-        _write_csv(build(_games(load_study(study), phase, normalize)), out)
+        # the questionnaires are not read: a bad survey export does not stop the game tables
+        _write_csv(build(_games(load_study(study, surveys="lazy"), phase, normalize)), out)
 
 
 @app.command()
-def validate(study: StudyArg) -> None:
-    """Check a study folder: study.toml, every participant's logs, the split of steps into games.
+def validate(
+    study: StudyArg,
+    games_only: Annotated[bool, typer.Option(
+        "--games", help="Check only study.toml and the game logs, not the questionnaires.")
+    ] = False,
+) -> None:
+    """Check a study folder: study.toml, every participant's logs, the split of steps into games,
+    and the questionnaire exports (unless --games).
 
     Exits 0 and prints a summary when the study is valid; otherwise lists every problem found
     and exits 1. Example: hrcstats validate my_study/
     """
     try:
-        loaded = load_study(study)
+        loaded = load_study(study, surveys="lazy" if games_only else "check")
     except StudyError as e:
         typer.echo(f"{study}: {len(e.problems)} problem(s) found", err=True)
         for problem in e.problems:

@@ -20,111 +20,46 @@ The study folder format is the contract between the lab's game (or ``simstudy``)
 
 from __future__ import annotations
 
-import math
+import dataclasses
 import os
-import tomllib
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 import pandas as pd
 
 from hrcstats.columns import GAME_COLUMNS, STEP_COLUMNS
 from hrcstats.errors import DataError, StudyError
-from hrcstats.measures import DistanceNormalization, normalized_distance
+from hrcstats.manifest import (
+    FORMATS,
+    SOURCE_KINDS,
+    Design,
+    Manifest,
+    SourceKind,
+    Survey,
+    Team,
+    load_toml,
+    locate_problem,
+)
+from hrcstats.measures import normalized_distance
 from hrcstats.sources.mcap import read_mcap_log
 from hrcstats.sources.ros1_csv import RunLog, read_run
-from hrcstats.sources.rules import GameRules
 
-__all__ = ["FORMATS", "Design", "Participant", "Study", "load_study"]
+if TYPE_CHECKING:
+    from hrcstats.scoring import StudySurveys
 
-FORMATS: tuple[str, ...] = ("hrcstats-study/1",)
-"""The ``format`` values of ``study.toml`` that this version understands."""
+__all__ = ["FORMATS", "Design", "Participant", "Study", "SurveyMode", "load_study"]
 
 _READERS: dict[str, Callable[..., RunLog]] = {"ros1-csv": read_run, "mcap": read_mcap_log}
 """One reader per ``[source] kind``: path of a team's logs -> :class:`RunLog`."""
+assert tuple(_READERS) == SOURCE_KINDS
 
-SOURCE_KINDS: tuple[str, ...] = tuple(_READERS)
-
-_TOP_KEYS = {"format", "title", "design", "source", "participants", "reference", "surveys"}
-_DESIGN_KEYS = {
-    "between", "groups", "test_block_labels", "games_per_block", "max_game_s", "step_s",
-    "normalize_distance_by", "position_tolerance_m", "duration_tolerance_s",
-}
-_PARTICIPANT_KEYS = {"id", "group", "run", "log", "label"}
-_NORMALIZATIONS = ("max_game", "block_max", "run_max")
-_LIMITS: dict[str, tuple[float, float, str]] = {
-    # key: (lowest, highest, unit); the highest values are far beyond any study of this game
-    "games_per_block": (1, 10_000, "games"),
-    "max_game_s": (0, 86_400.0, "s"),
-    "step_s": (0, 3_600.0, "s"),
-    "position_tolerance_m": (0, 1.0, "m"),
-    "duration_tolerance_s": (0, 3_600.0, "s"),
-}
-"""Accepted ranges of the numeric ``[design]`` keys (the lower bound of a float is exclusive)."""
-_MAX_STEPS_LIMIT = 100_000
-
-
-@dataclass(frozen=True, slots=True)
-class Design:
-    """The design of a study, from ``[design]`` of ``study.toml``.
-
-    Attributes
-    ----------
-    between
-        Name of the between-subjects factor (``"group"``).
-    groups
-        Its levels in display order; the first is the reference level.
-    test_block_labels
-        Labels of the test blocks in order (block 1 is the baseline). Blocks beyond the list
-        are labelled by their number.
-    games_per_block
-        Games in one block (10).
-    max_game_s
-        Timeout of a game in seconds (30).
-    step_s
-        Agent decision period in seconds (0.2).
-    normalize_distance_by
-        How ``normalized_distance`` in the games table is computed; see
-        :data:`hrcstats.measures.DistanceNormalization`.
-    position_tolerance_m
-        Accepted jitter between consecutive logged steps (5 mm).
-    duration_tolerance_s
-        Accepted difference between a game's logged duration and its steps x ``step_s``
-        (1 s; the real logs deviate by up to 0.75 s).
-    """
-
-    between: str = "group"
-    groups: tuple[str, ...] = ()
-    test_block_labels: tuple[str, ...] = ()
-    games_per_block: int = 10
-    max_game_s: float = 30.0
-    step_s: float = 0.2
-    normalize_distance_by: DistanceNormalization = "max_game"
-    position_tolerance_m: float = 0.005
-    duration_tolerance_s: float = 1.0
-
-    @property
-    def max_steps(self) -> int:
-        """Steps of a game that times out (150)."""
-        return round(self.max_game_s / self.step_s)
-
-    @property
-    def rules(self) -> GameRules:
-        """The game's rules that every game of the study is checked against."""
-        return GameRules(max_steps=self.max_steps, step_s=self.step_s,
-                         duration_tolerance_s=self.duration_tolerance_s,
-                         position_tolerance_m=self.position_tolerance_m)
-
-    def block_label(self, phase: str, block: int) -> str:
-        """The label of a block: the design's test labels, else the block number."""
-        if phase == "test" and block <= len(self.test_block_labels):
-            return self.test_block_labels[block - 1]
-        if phase == "test" and block == 1:
-            return "Baseline"
-        return str(block)
+SurveyMode = Literal["check", "lazy"]
+"""When :func:`load_study` reads the questionnaires: at once, their problems being the study's
+(``"check"``), or on first use of :attr:`Study.survey_results` (``"lazy"``)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -181,15 +116,16 @@ class Study:
         ``{participant id: phases with step data}`` for every team, so that a caller can say
         why a step-based measure is missing instead of plotting nothing.
     notes
-        Things found while reading that are not errors (jitter, placeholders, ignored files).
+        Things found while reading that are not errors (jitter, placeholders, ignored files);
+        with ``surveys="check"`` also the questionnaires' findings.
     surveys
         The ``[[surveys]]`` entries of ``study.toml`` as written (paths resolved).
-    responses
-        Tidy questionnaire answers of all surveys (:data:`hrcstats.scoring.RESPONSE_COLUMNS`:
-        participant, group, occasion, instrument, item, answer, value, column, row).
-    scores
-        Tidy questionnaire scores (:data:`hrcstats.scoring.SCORE_COLUMNS`: participant,
-        group, occasion, instrument, subscale, score, n_items, n_answered).
+    manifest
+        The :class:`~hrcstats.manifest.Manifest` the study was read from.
+
+    The questionnaires are read by :attr:`survey_results` (at load time with
+    ``load_study(..., surveys="check")``, the default, else on first use); :attr:`responses`
+    and :attr:`scores` are its tables.
     """
 
     root: Path
@@ -204,8 +140,42 @@ class Study:
     step_data: dict[str, tuple[str, ...]] = field(default_factory=dict)
     notes: tuple[str, ...] = ()
     surveys: tuple[dict[str, Any], ...] = ()
-    responses: pd.DataFrame = field(default_factory=lambda: _empty_survey_table("responses"))
-    scores: pd.DataFrame = field(default_factory=lambda: _empty_survey_table("scores"))
+    manifest: Manifest | None = None
+
+    @cached_property
+    def survey_results(self) -> StudySurveys:
+        """The questionnaires of ``[[surveys]]`` scored (:func:`hrcstats.scoring.
+        score_study_surveys`), read once; a survey that cannot be read or matched is one of
+        its ``problems``, each naming ``study.toml``'s entry or the file, so that the games of
+        a study with a bad export stay usable and the problem can be shown where the
+        questionnaires are."""
+        written = self.manifest.surveys if self.manifest is not None else ()
+        return _score_surveys(written, self.surveys, self.participants, self.root)
+
+    @property
+    def responses(self) -> pd.DataFrame:
+        """Tidy questionnaire answers of all surveys (:data:`hrcstats.scoring.
+        RESPONSE_COLUMNS`: participant, group, occasion, instrument, item, answer, value,
+        column, row).
+
+        Raises :class:`StudyError` listing the survey problems when a survey cannot be read.
+        """
+        return self._readable_surveys().responses
+
+    @property
+    def scores(self) -> pd.DataFrame:
+        """Tidy questionnaire scores (:data:`hrcstats.scoring.SCORE_COLUMNS`: participant,
+        group, occasion, instrument, subscale, score, n_items, n_answered).
+
+        Raises :class:`StudyError` listing the survey problems when a survey cannot be read.
+        """
+        return self._readable_surveys().scores
+
+    def _readable_surveys(self) -> StudySurveys:
+        results = self.survey_results
+        if results.problems:
+            raise StudyError(list(results.problems))
+        return results
 
     @property
     def groups(self) -> tuple[str, ...]:
@@ -239,134 +209,44 @@ class Study:
         return "\n".join(lines)
 
 
-def _empty_survey_table(which: str) -> pd.DataFrame:
-    from hrcstats.scoring import empty_responses, empty_scores
-
-    return empty_responses() if which == "responses" else empty_scores()
-
-
-def _as_str_tuple(value: Any, where: str, problems: list[str]) -> tuple[str, ...]:
-    if not isinstance(value, list) or not all(isinstance(v, (str, int)) for v in value):
-        problems.append(f"{where} must be a list of strings, got {value!r}")
-        return ()
-    return tuple(str(v) for v in value)
-
-
-def _parse_design(raw: Any, problems: list[str], notes: list[str]) -> Design:
-    if not isinstance(raw, dict):
-        problems.append("study.toml has no [design] table; add one with at least groups = [...]")
-        return Design()
-    for key in sorted(set(raw) - _DESIGN_KEYS):
-        notes.append(f"study.toml: unknown key {key!r} in [design] is ignored")
-    kwargs: dict[str, Any] = {}
-    if "groups" not in raw:
-        problems.append("study.toml [design] has no 'groups'; list the groups, e.g. "
-                        'groups = ["NoTL", "TL"]')
-    else:
-        kwargs["groups"] = _as_str_tuple(raw["groups"], "[design] groups", problems)
-        if len(set(kwargs["groups"])) != len(kwargs["groups"]):
-            problems.append(f"[design] groups lists a group twice: {list(kwargs['groups'])}")
-    if "test_block_labels" in raw:
-        kwargs["test_block_labels"] = _as_str_tuple(
-            raw["test_block_labels"], "[design] test_block_labels", problems
-        )
-    if "between" in raw:
-        if isinstance(raw["between"], str) and raw["between"].isidentifier():
-            kwargs["between"] = raw["between"]
-        else:
-            problems.append(f"[design] between must be a column name, got {raw['between']!r}")
-    if "games_per_block" in raw:
-        value = raw["games_per_block"]
-        low, high, unit = _LIMITS["games_per_block"]
-        if isinstance(value, int) and not isinstance(value, bool) and low <= value <= high:
-            kwargs["games_per_block"] = value
-        else:
-            problems.append(f"[design] games_per_block must be a whole number from {low:g} to "
-                            f"{high:g}, got {value!r}")
-    for key in ("max_game_s", "step_s", "position_tolerance_m", "duration_tolerance_s"):
-        if key in raw:
-            value = raw[key]
-            low, high, unit = _LIMITS[key]
-            if (isinstance(value, (int, float)) and not isinstance(value, bool)
-                    and low < value <= high):
-                kwargs[key] = float(value)
-            else:
-                problems.append(f"[design] {key} must be a positive number of {unit} up to "
-                                f"{high:g}, got {value!r}")
-    if "normalize_distance_by" in raw:
-        if raw["normalize_distance_by"] in _NORMALIZATIONS:
-            kwargs["normalize_distance_by"] = raw["normalize_distance_by"]
-        else:
-            problems.append(
-                f"[design] normalize_distance_by must be one of {list(_NORMALIZATIONS)}, got "
-                f"{raw['normalize_distance_by']!r}"
-            )
-    design = Design(**kwargs)
-    ratio = design.max_game_s / design.step_s
-    if not math.isclose(ratio, round(ratio), abs_tol=1e-9) or ratio < 1:
-        problems.append(
-            f"[design] max_game_s / step_s = {ratio:g} is not a whole number of steps"
-        )
-    elif ratio > _MAX_STEPS_LIMIT:
-        problems.append(f"[design] max_game_s / step_s = {ratio:g} steps per game is more than "
-                        f"{_MAX_STEPS_LIMIT}; check both values")
-    return design
-
-
-def _resolve(root: Path, value: Any) -> Path:
-    path = Path(os.path.expanduser(str(value)))
+def _resolve(root: Path, value: str) -> Path:
+    path = Path(os.path.expanduser(value))
     return path if path.is_absolute() else root / path
 
 
-def _parse_teams(
-    raw: Any, table: str, root: Path, design: Design, kind: str, problems: list[str],
-    notes: list[str],
-) -> list[Participant]:
-    if raw is None:
-        return []
-    if not isinstance(raw, list):
-        problems.append(f"study.toml: [[{table}]] must be an array of tables")
-        return []
+def _teams(entries: tuple[Team, ...], table: str, root: Path, kind: SourceKind,
+           problems: list[str]) -> list[Participant]:
+    """The manifest's teams whose logs exist, with absolute paths."""
     key = "run" if kind == "ros1-csv" else "log"
     teams = []
-    for i, entry in enumerate(raw, start=1):
-        where = f"study.toml [[{table}]] entry {i}"
-        if not isinstance(entry, dict):
-            problems.append(f"{where} is not a table")
-            continue
-        for k in sorted(set(entry) - _PARTICIPANT_KEYS):
-            notes.append(f"{where}: unknown key {k!r} is ignored")
-        pid = entry.get("id")
-        if not isinstance(pid, (str, int)) or str(pid).strip() == "":
-            problems.append(f"{where} has no 'id'; give every team a unique code")
-            continue
-        pid = str(pid)
-        where = f"study.toml [[{table}]] {pid!r}"
-        if table == "participants":
-            group = entry.get("group")
-            if group is None:
-                problems.append(f"{where} has no 'group'; use one of {list(design.groups)}")
-                continue
-            group = str(group)
-            if design.groups and group not in design.groups:
-                problems.append(
-                    f"{where} is in group {group!r}, which [design] groups does not declare "
-                    f"({list(design.groups)}); fix the group or add it to the list"
-                )
-                continue
-        else:
-            group = pid
-        if key not in entry:
-            problems.append(f"{where} has no {key!r}; source kind {kind!r} needs the path of its "
-                            f"{'run folder' if key == 'run' else 'log file'}")
-            continue
-        source = _resolve(root, entry[key])
+    for team in entries:
+        source = _resolve(root, team.path)
         if not source.exists():
-            problems.append(f"{where}: {key} {str(entry[key])!r} does not exist ({source})")
+            problems.append(f"study.toml [[{table}]] {team.id!r}: {key} {team.path!r} does not "
+                            f"exist ({source})")
             continue
-        teams.append(Participant(pid, group, source, table == "reference",
-                                 str(entry.get("label", pid))))
+        teams.append(Participant(team.id, team.group if table == "participants" else team.id,
+                                 source, table == "reference", team.label or team.id))
     return teams
+
+
+def _score_surveys(written: tuple[Survey, ...], entries: tuple[dict[str, Any], ...],
+                   participants: Sequence[Participant], root: Path) -> StudySurveys:
+    """Score the surveys (``entries``: the manifest's ``written`` ones with resolved paths); a
+    file that does not exist is a problem of the results."""
+    # scoring brings scipy.stats (0.3 s of start-up) that the games' commands do not need
+    from hrcstats.scoring import score_study_surveys
+
+    given = [s.file for s in written] if len(written) == len(entries) else [
+        str(e["file"]) for e in entries]
+    missing = [f"study.toml [[surveys]] entry {i}: file {name!r} does not exist ({e['file']})"
+               for i, (name, e) in enumerate(zip(given, entries, strict=True), start=1)
+               if not Path(e["file"]).is_file()]
+    present = [e for e in entries if Path(e["file"]).is_file()]
+    results = score_study_surveys(present, {p.id: p.group for p in participants}, root=root)
+    manifest = root / "study.toml"
+    problems = [locate_problem(p, manifest) for p in (*missing, *results.problems)]
+    return dataclasses.replace(results, problems=tuple(problems))
 
 
 _CATEGORIES = {"phase": ["test", "train"], "outcome": ["win", "loss"]}
@@ -505,13 +385,19 @@ def _finish_games(games: pd.DataFrame, design: Design) -> pd.DataFrame:
     return games[list(GAME_COLUMNS)]
 
 
-def load_study(path: str | os.PathLike[str]) -> Study:
+def load_study(path: str | os.PathLike[str], *, surveys: SurveyMode = "check") -> Study:
     """Read a study folder and every team's game logs.
 
     Parameters
     ----------
     path
         The study folder (containing ``study.toml``) or the ``study.toml`` file itself.
+    surveys
+        ``"check"`` (default): read and score the questionnaires now; a survey that cannot be
+        read is a problem of the study (as for ``hrcstats validate``). ``"lazy"``: read them on
+        first use of :attr:`Study.survey_results`, whose ``problems`` then hold what is wrong
+        with them, so that a bad survey export does not stop what needs only the games
+        (``hrcstats games``, ``blocks``, the report's game sections).
 
     Returns
     -------
@@ -524,8 +410,9 @@ def load_study(path: str | os.PathLike[str]) -> Study:
         ``study.toml`` is missing or invalid (a value outside its range, test block labels for
         blocks the logs do not hold, one log under two ids), or a team's logs cannot be read or
         break the game's rules for the design's ``max_game_s`` and ``step_s`` (see
-        :mod:`hrcstats.sources.rules`), or hold no test games. The error lists every problem
-        found (``StudyError.problems``), each naming the file and what to fix.
+        :mod:`hrcstats.sources.rules`), or hold no test games, or (with ``surveys="check"``) a
+        survey cannot be read. The error lists every problem found (``StudyError.problems``),
+        each naming the file and what to fix.
 
     Notes
     -----
@@ -538,13 +425,17 @@ def load_study(path: str | os.PathLike[str]) -> Study:
     >>> study = load_study(example_study_path())
     >>> study.design.groups
     ('NoTL', 'TL')
+    >>> study.design.goal
+    (-0.265, 0.251)
     >>> study.games.groupby("phase", observed=True).size().to_dict()
     {'test': 960, 'train': 800}
     """
+    if surveys not in ("check", "lazy"):
+        raise ValueError(f"surveys must be 'check' or 'lazy', got {surveys!r}")
     path = Path(path)
-    manifest = path if path.is_file() else path / "study.toml"
-    root = manifest.parent.resolve()
-    if not manifest.is_file():
+    file = path if path.is_file() else path / "study.toml"
+    root = file.parent.resolve()
+    if not file.is_file():
         if not path.exists():
             raise StudyError(f"{path} does not exist")
         raise StudyError(
@@ -552,53 +443,15 @@ def load_study(path: str | os.PathLike[str]) -> Study:
             "'Study folders' section) describing the design and the participants' logs"
         )
     try:
-        raw = tomllib.loads(manifest.read_text(encoding="utf-8-sig"))  # a BOM is harmless
-    except tomllib.TOMLDecodeError as e:
-        raise StudyError(f"{manifest}: not valid TOML ({e})") from None
-    except UnicodeDecodeError:
-        raise StudyError(f"{manifest}: not UTF-8 text; save it as UTF-8") from None
-    except OSError as e:
-        raise StudyError(f"{manifest}: cannot be read ({e.strerror or e})") from None
-    problems: list[str] = []
-    notes: list[str] = []
-    fmt = raw.get("format")
-    if fmt not in FORMATS:
-        raise StudyError(
-            f"{manifest}: format = {fmt!r} is not understood; this version of hrcstats reads "
-            f"{', '.join(repr(f) for f in FORMATS)}"
-            + ("" if fmt is not None else " (add the line format = \"hrcstats-study/1\")")
-        )
-    for key in sorted(set(raw) - _TOP_KEYS):
-        notes.append(f"study.toml: unknown top-level key {key!r} is ignored")
-    design = _parse_design(raw.get("design"), problems, notes)
-    source = raw.get("source", {})
-    kind = source.get("kind", "ros1-csv") if isinstance(source, dict) else None
-    if kind not in SOURCE_KINDS:
-        problems.append(
-            f"[source] kind = {kind!r} is not supported; supported kinds: "
-            f"{', '.join(SOURCE_KINDS)}"
-        )
-        kind = "ros1-csv"
-    participants = _parse_teams(raw.get("participants"), "participants", root, design, kind,
-                                problems, notes)
-    references = _parse_teams(raw.get("reference"), "reference", root, design, kind, problems,
-                              notes)
-    if not raw.get("participants"):
-        problems.append("study.toml lists no [[participants]]")
-    seen: dict[str, str] = {}
-    for team in (*participants, *references):
-        if team.id in seen:
-            problems.append(
-                f"participant id {team.id!r} appears more than once in study.toml; ids must be "
-                "unique across groups and reference teams (reusing ids across groups makes "
-                "mixed-design tests pair the wrong rows)"
-            )
-        seen[team.id] = team.group
+        manifest, problems = Manifest.from_table(load_toml(file))
+    except StudyError as e:
+        raise StudyError([locate_problem(p, file) for p in e.problems]) from None
+    notes = list(manifest.notes)
+    design, kind = manifest.design, manifest.source
+    participants = _teams(manifest.participants, "participants", root, kind, problems)
+    references = _teams(manifest.references, "reference", root, kind, problems)
     problems.extend(_shared_sources((*participants, *references), kind))
-    for g in design.groups:
-        if participants and not any(p.group == g for p in participants):
-            notes.append(f"group {g!r} has no participants")
-    surveys = _parse_surveys(raw.get("surveys"), root, problems)
+    entries = tuple({**s.options, "file": _resolve(root, s.file)} for s in manifest.surveys)
 
     tables: dict[bool, tuple[list, list]] = {False: ([], []), True: ([], [])}
     step_data: dict[str, tuple[str, ...]] = {}
@@ -619,57 +472,29 @@ def load_study(path: str | os.PathLike[str]) -> Study:
     notes[first_team_note:first_team_note] = [f"{', '.join(ids)}: {n}"
                                               for n, ids in reader_notes.items()]
     survey_results = None
-    if surveys:
-        from hrcstats.scoring import score_study_surveys
-
-        survey_results = score_study_surveys(surveys, {p.id: p.group for p in participants},
-                                             root=root)
+    if surveys == "check" and entries:
+        survey_results = _score_surveys(manifest.surveys, entries, participants, root)
         problems.extend(survey_results.problems)
         notes.extend(survey_results.notes)
     if problems:
-        raise StudyError([str(manifest) + p.removeprefix("study.toml") if p.startswith("study.toml")
-                          else f"{manifest}: {p}" if p.startswith("[") else p for p in problems])
+        raise StudyError([locate_problem(p, file) for p in problems])
     step_columns = [*STEP_COLUMNS, "x_next", "y_next"]
-    games = _finish_games(_assemble(tables[False][0], list(GAME_COLUMNS[:-1])),
-                          design)
-    ref_games = _finish_games(_assemble(tables[True][0], list(GAME_COLUMNS[:-1])),
-                              design)
-    steps = _assemble(tables[False][1], step_columns)
-    ref_steps = _assemble(tables[True][1], step_columns)
-    return Study(
+    study = Study(
         root=root,
-        title=str(raw.get("title", "")),
+        title=manifest.title,
         design=design,
         participants=tuple(participants),
         references=tuple(references),
-        games=games,
-        steps=steps,
-        reference_games=ref_games,
-        reference_steps=ref_steps,
+        games=_finish_games(_assemble(tables[False][0], list(GAME_COLUMNS[:-1])), design),
+        steps=_assemble(tables[False][1], step_columns),
+        reference_games=_finish_games(_assemble(tables[True][0], list(GAME_COLUMNS[:-1])),
+                                      design),
+        reference_steps=_assemble(tables[True][1], step_columns),
         step_data=step_data,
         notes=tuple(notes),
-        surveys=surveys,
-        **({"responses": survey_results.responses, "scores": survey_results.scores}
-           if survey_results is not None else {}),
+        surveys=entries,
+        manifest=manifest,
     )
-
-
-def _parse_surveys(raw: Any, root: Path, problems: list[str]) -> tuple[dict[str, Any], ...]:
-    if raw is None:
-        return ()
-    if not isinstance(raw, list):
-        problems.append("study.toml: [[surveys]] must be an array of tables")
-        return ()
-    surveys = []
-    for i, entry in enumerate(raw, start=1):
-        if not isinstance(entry, dict) or "file" not in entry:
-            problems.append(f"study.toml [[surveys]] entry {i} has no 'file'")
-            continue
-        resolved = dict(entry)
-        resolved["file"] = _resolve(root, entry["file"])
-        if not resolved["file"].is_file():
-            problems.append(f"study.toml [[surveys]] entry {i}: file {entry['file']!r} does not "
-                            f"exist ({resolved['file']})")
-            continue
-        surveys.append(resolved)
-    return tuple(surveys)
+    if survey_results is not None:
+        study.__dict__["survey_results"] = survey_results  # read once (cached_property's slot)
+    return study

@@ -50,7 +50,6 @@ import math
 import os
 import shutil
 import tempfile
-import tomllib
 from dataclasses import asdict, dataclass, fields
 from functools import cache
 from pathlib import Path
@@ -59,6 +58,8 @@ from typing import Any, Literal
 import numpy as np
 import pandas as pd
 
+from hrcstats.errors import StudyError
+from hrcstats.manifest import Manifest
 from simstudy import __version__
 from simstudy.errors import SimStudyError
 from simstudy.game import GameConfig, KinematicBackend, TeamGame
@@ -218,28 +219,21 @@ class _Agent:
 
 # ---------------------------------------------------------------------------- targets
 def _read_study(folder: Path) -> tuple[list[_Agent], GameConfig, list[str]]:
-    manifest = folder / "study.toml"
     try:
-        toml = tomllib.loads(manifest.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
-        raise SimStudyError(f"{manifest}: not a readable study manifest ({e})") from None
-    people = toml.get("participants")
-    if not isinstance(people, list) or not people:
-        raise SimStudyError(f"{manifest}: no [[participants]] to evaluate")
-    groups = list(toml.get("design", {}).get("groups", []))
+        manifest = Manifest.read(folder)
+    except StudyError as e:
+        raise SimStudyError("; ".join(e.problems)) from None
+    groups = list(manifest.design.groups)
     agents = []
     missing = []
-    for i, entry in enumerate(people, 1):
-        if not isinstance(entry, dict) or not entry.get("id"):
-            raise SimStudyError(f"{manifest}: [[participants]] entry {i} has no id")
-        pid, group = str(entry["id"]), str(entry.get("group", ""))
-        path = folder / "policies" / f"{pid}.npz"
+    for team in manifest.participants:
+        path = folder / "policies" / f"{team.id}.npz"
         if not path.is_file():
-            missing.append(pid)
+            missing.append(team.id)
             continue
-        agents.append(_Agent(pid, "participant", group, Policy.load(path)))
-        if group not in groups:
-            groups.append(group)
+        agents.append(_Agent(team.id, "participant", team.group, Policy.load(path)))
+        if team.group not in groups:
+            groups.append(team.group)
     if missing:
         raise SimStudyError(
             f"{folder}: no policy file for {', '.join(missing)} (expected "
@@ -248,13 +242,14 @@ def _read_study(folder: Path) -> tuple[list[_Agent], GameConfig, list[str]]:
     expert = folder / "policies" / "expert.npz"
     if expert.is_file():
         agents.append(_Agent("expert", "reference", "reference", Policy.load(expert)))
-    return agents, _study_game(folder), groups
+    return agents, _study_game(folder, manifest), groups
 
 
-def _study_game(folder: Path) -> GameConfig:
+def _study_game(folder: Path, manifest: Manifest) -> GameConfig:
     path = folder / "simulation.json"
-    if not path.is_file():
-        return GameConfig()  # a real study: the thesis' game
+    if not path.is_file():  # a real study: the thesis' game in the study's geometry
+        (x_range, y_range), goal = manifest.design.workspace, manifest.design.goal
+        return GameConfig(x_range=x_range, y_range=y_range, goal=goal)
     try:
         game = json.loads(path.read_text(encoding="utf-8"))["config"]["game"]
         known = {f.name for f in fields(GameConfig)}

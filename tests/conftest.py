@@ -67,29 +67,22 @@ def write_real_study_toml(
     folder: Path, study: str, data: Path, *, reference: dict[str, str] | None = None
 ) -> Path:
     """Write ``folder/study.toml`` for one study of ``studies.csv`` (absolute run paths)."""
+    from hrcstats.manifest import Design, Manifest, Team
+
     with (data / "studies.csv").open(newline="") as f:
         rows = [r for r in csv.DictReader(f) if r["study"] == study]
     groups = sorted({r["group"] for r in rows}, key=lambda g: (g != "NoTL", g))
     labels = ["Baseline", *[str(b) for b in range(2, REAL_STUDY_BLOCKS[study] + 1)]]
-    quote = lambda v: '"' + str(v).replace("\\", "/") + '"'  # noqa: E731
-    lines = [
-        'format = "hrcstats-study/1"',
-        f"title = {quote('Real ' + study + ' study')}",
-        "",
-        "[design]",
-        f"groups = [{', '.join(quote(g) for g in groups)}]",
-        f"test_block_labels = [{', '.join(quote(b) for b in labels)}]",
-        "",
-        "[source]",
-        'kind = "ros1-csv"',
-    ]
-    for r in rows:
-        lines += ["", "[[participants]]", f"id = {quote(r['participant'])}",
-                  f"group = {quote(r['group'])}", f"run = {quote(data / r['run'])}"]
-    for ref_id, run in (reference or {}).items():
-        lines += ["", "[[reference]]", f"id = {quote(ref_id)}", f"run = {quote(data / run)}"]
+    manifest = Manifest(
+        Design(groups=tuple(groups), test_block_labels=tuple(labels)),
+        participants=tuple(Team(r["participant"], str(data / r["run"]), r["group"])
+                           for r in rows),
+        references=tuple(Team(ref_id, str(data / run)) for ref_id, run in
+                         (reference or {}).items()),
+        title=f"Real {study} study",
+    )
     folder.mkdir(parents=True, exist_ok=True)
-    (folder / "study.toml").write_text("\n".join(lines) + "\n", encoding="utf-8")
+    manifest.write(folder)
     return folder
 
 

@@ -77,3 +77,43 @@ def test_normalize_option_reproduces_the_original_scripts(tiny_study):
     longest = games.groupby(["participant", "block"])["duration_s"].transform("max")
     expected = games["distance_m"] * games["duration_s"] / longest
     assert (games["normalized_distance"] - expected).abs().max() < 1e-9
+
+
+def _add_bad_survey(study) -> None:
+    (study / "q.csv").write_text("participant,foo\nP01,1\n", encoding="utf-8")
+    with (study / "study.toml").open("a", encoding="utf-8") as f:
+        f.write('\n[[surveys]]\nfile = "q.csv"\ninstruments = ["gaais"]\n'
+                '\n[[surveys]]\nfile = "surveys/missing.csv"\ninstruments = ["joc"]\n')
+
+
+@pytest.mark.parametrize("command", [["games"], ["blocks"], ["validate", "--games"]])
+def test_a_bad_survey_export_does_not_stop_the_game_commands(tiny_study, command):
+    _add_bad_survey(tiny_study)
+    result = runner.invoke(app, [command[0], str(tiny_study), *command[1:]])
+    assert result.exit_code == 0, result.output
+    assert "gaais" not in result.output
+
+
+def test_a_bad_survey_export_is_a_problem_of_validate(tiny_study):
+    _add_bad_survey(tiny_study)
+    result = runner.invoke(app, ["validate", str(tiny_study)])
+    assert result.exit_code == 1
+    problems = [ln for ln in result.output.splitlines() if ln.startswith("  - ")]
+    assert len(problems) == 2
+    assert "no column matches any item of gaais" in problems[1]
+    assert problems[0].startswith(f"  - {tiny_study / 'study.toml'} [[surveys]] entry 2: file "
+                                  "'surveys/missing.csv' does not exist")
+
+
+def test_survey_problems_are_values_of_a_lazily_loaded_study(tiny_study):
+    from hrcstats import StudyError, load_study
+
+    _add_bad_survey(tiny_study)
+    study = load_study(tiny_study, surveys="lazy")
+    assert len(study.games) and study.notes == load_study(tiny_study, surveys="lazy").notes
+    problems = study.survey_results.problems
+    assert len(problems) == 2 and "does not exist" in problems[0]
+    with pytest.raises(StudyError, match="no column matches any item of gaais"):
+        study.scores  # noqa: B018
+    with pytest.raises(StudyError, match="does not exist"):
+        load_study(tiny_study)

@@ -26,6 +26,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from hrcstats.manifest import Design, Manifest, Team
 from simstudy.errors import SimStudyError
 from simstudy.evaluate import (
     DISTANCE_BINS_CM,
@@ -84,12 +85,9 @@ def _study(folder: Path, game: GameConfig, policies: dict[str, Policy],
     """A study folder as simstudy writes it, reduced to what evaluate reads: the manifest's
     design and participants, ``simulation.json``'s game and the policy files."""
     (folder / "policies").mkdir(parents=True)
-    lines = ['format = "hrcstats-study/1"', 'title = "evaluate test"', "", "[design]",
-             'between = "group"', 'groups = ["A", "B"]', "", "[source]", 'kind = "mcap"']
-    for pid, group in groups.items():
-        lines += ["", "[[participants]]", f'id = "{pid}"', f'group = "{group}"',
-                  f'log = "logs/{pid}.mcap"']
-    (folder / "study.toml").write_text("\n".join(lines) + "\n")
+    Manifest(Design(groups=("A", "B")),
+             tuple(Team(pid, f"logs/{pid}.mcap", group) for pid, group in groups.items()),
+             title="evaluate test", source="mcap").write(folder)
     (folder / "simulation.json").write_text(json.dumps({"config": {"game": asdict(game)}}))
     for name, pol in policies.items():
         pol.save(folder / "policies" / f"{name}.npz")
@@ -386,8 +384,8 @@ def test_a_participant_without_id_is_refused(tmp_path, study):
     shutil.copytree(study, folder)
     toml = (folder / "study.toml").read_text().replace('id = "S02"\n', "")
     (folder / "study.toml").write_text(toml)
-    with pytest.raises(SimStudyError, match=r"study\.toml: \[\[participants\]\] entry 2 has no "
-                       "id$"):
+    with pytest.raises(SimStudyError, match=r"study\.toml \[\[participants\]\] entry 2 has no "
+                       "'id'; give every team a unique code$"):
         evaluate(folder)
 
 
