@@ -3,13 +3,16 @@
 Prints, for one run of ``simstudy`` (preset, participants and physics configurable), the wall
 time spent in physics, action selection, the simulated humans and training; then agent-updates
 per second of the batched model (:class:`simstudy.sac.DiscreteSAC`) for 16, 24 and 96 agents
-at 1 and 2 threads (2 as torch's own threads and as 2 workers of one torch thread each), the
-ratio to training the agents one after another with a plain per-agent PyTorch implementation
-(cleanrl layout: ``nn.Module`` networks, three Adam optimisers, a per-parameter Polyak loop),
-all measured in this process, and with ``--profile`` torch.profiler's table of an update.
-Every figure has the foreign CPU load beside it (cores kept busy by other processes: the
-system's CPU counters minus this process's CPU time), because on a shared 2-core machine it
-changes every number; only figures with a foreign load near 0 are fit to quote.
+at 1 and 2 torch threads and with 2 processes of one torch thread each (the sharded training of
+:mod:`simstudy.sharding`), the ratio to training the agents one after another with a plain
+per-agent PyTorch implementation (cleanrl layout: ``nn.Module`` networks, three Adam
+optimisers, a per-parameter Polyak loop), and the configuration the simulator uses. With
+``--profile``: where each millisecond of an update goes, by op family (GEMMs, activations,
+element-wise, data movement, optimiser, Python overhead = wall minus op time), for 24 agents
+and for one process's shard of them. Every figure has the foreign CPU load beside it (cores
+kept busy by other processes: the system's CPU counters minus the CPU time of this process
+and of its training worker processes), because on a shared 2-core machine it changes every
+number; only figures with a foreign load near 0 are fit to quote.
 
 Usage (from the repository root)::
 
@@ -21,6 +24,8 @@ Usage (from the repository root)::
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -121,68 +126,107 @@ def _buffers(n: int, size: int, rng: np.random.Generator) -> list[list[np.ndarra
     return out
 
 
-def _batched_model(data: list[list[np.ndarray]], workers: int = 1) -> DiscreteSAC:
+def _batched_model(data: list[list[np.ndarray]], processes: int = 1) -> DiscreteSAC:
     from simstudy.sac import DiscreteSAC, SACConfig
 
     n = len(data)
     model = DiscreteSAC(n, SACConfig(), [np.random.default_rng(i) for i in range(n)],
-                        workers=workers)
+                        processes=processes)
     agents = np.arange(n)
     for k in range(len(data[0][0])):  # one transition of every agent at a time, as in a run
         model.buffer.add(agents, *(np.stack([d[j][k] for d in data]) for j in range(5)))
     return model
 
 
-def _median(results: list[ForeignLoad]) -> ForeignLoad:
+def _cpu_seconds(pid: int) -> float:
+    """User + system CPU seconds of process ``pid`` so far (0 if it is gone)."""
+    try:
+        fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    except OSError:
+        return 0.0
+    return (float(fields[11]) + float(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+class _Load:
+    """:class:`ForeignLoad` that counts the CPU of the training worker processes
+    (:mod:`simstudy.sharding`, alive and not waited for) as this benchmark's own."""
+
+    def __enter__(self) -> _Load:
+        from simstudy.sharding import worker_pids
+
+        self._pids = worker_pids()
+        self._cpu0 = sum(_cpu_seconds(p) for p in self._pids)
+        self._load = ForeignLoad().__enter__()
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self._load.__exit__(*exc)
+        self.wall = self._load.wall
+        workers = sum(_cpu_seconds(p) for p in self._pids) - self._cpu0
+        self.foreign = max(0.0, self._load.foreign - workers / self.wall)
+
+
+def _median(results: list[_Load]) -> _Load:
     return sorted(results, key=lambda r: r.wall)[len(results) // 2]
 
 
 def _modes(thread_counts: list[int]) -> list[tuple[str, int, int]]:
-    """(label, torch threads, workers): each thread count as torch's own intra-op threads and,
-    above one, as that many :class:`DiscreteSAC` workers of one torch thread each."""
+    """(label, torch threads, processes): each thread count as torch's own intra-op threads
+    and, above one, as that many processes of one torch thread each (the sharded training of
+    :mod:`simstudy.sharding`, the same bits as one process)."""
     modes = []
     for t in thread_counts:
         modes.append((f"{t} torch thread{'s' if t > 1 else ''}", t, 1))
+    for t in thread_counts:
         if t > 1:
-            modes.append((f"{t} workers x 1 torch thread", 1, t))
+            modes.append((f"{t} processes x 1 torch thread", 1, t))
     return modes
 
 
 def training_grid(agent_counts: list[int], thread_counts: list[int], updates: int,
                   repeats: int, plain_agents: int, plain_updates: int) -> None:
-    """Agent-updates per second of the batched model for every agent count and thread count,
-    and the plain one-by-one baseline at ``plain_agents`` agents, each beside its foreign load.
-    """
+    """Agent-updates per second of the batched model for every agent count and mode (runs of
+    the modes interleaved, so that they see the same load), and the plain one-by-one baseline
+    at ``plain_agents`` agents, each beside its foreign load."""
+    from simstudy.sharding import usable_cores
+
     torch.set_flush_denormal(True)  # as protocol.run_study does, for both implementations
     print(f"\ntraining throughput: batch 256, 7,500 transitions per agent, {updates} updates "
-          f"per run, median of {repeats} runs (min-max); foreign load = cores other processes "
-          "kept busy")
-    print(f"  {'agents':>6s} {'threads':>28s} {'ms/update':>10s} {'agent-updates/s':>24s} "
+          f"per run, median of {repeats} runs (min-max), the modes' runs interleaved; foreign "
+          "load = cores other processes kept busy (the training worker processes count as "
+          "this benchmark's own)")
+    print(f"  {'agents':>6s} {'mode':>30s} {'ms/update':>10s} {'agent-updates/s':>24s} "
           f"{'foreign load (cores)':>21s}")
     best: dict[int, tuple[float, str]] = {}
     rng = np.random.default_rng(0)
     data = {n: _buffers(n, 7500, rng) for n in sorted(set(agent_counts) | {plain_agents})}
-    batched_rate: dict[tuple[int, str], tuple[float, int]] = {}  # rate, cores
-    for label, threads, workers in _modes(thread_counts):
-        torch.set_num_threads(threads)
-        for n in agent_counts:
-            model = _batched_model(data[n], workers)
-            model.train(20)  # warm-up
-            runs = []
-            for _ in range(repeats):
-                with ForeignLoad() as load:
-                    model.train(updates)
-                runs.append(load)
-            med = _median(runs)
+    batched_rate: dict[tuple[int, str], float] = {}
+    modes = _modes(thread_counts)
+    threads0 = torch.get_num_threads()
+    for n in agent_counts:
+        model = _batched_model(data[n])
+        runs: dict[str, list[_Load]] = {label: [] for label, _, _ in modes}
+        for _label, threads, processes in modes:  # warm-up (and start the worker processes)
+            torch.set_num_threads(threads)
+            model.train(20, processes=processes)
+        for _ in range(repeats):
+            for label, threads, processes in modes:
+                torch.set_num_threads(threads)
+                with _Load() as load:
+                    model.train(updates, processes=processes)
+                runs[label].append(load)
+        for label, _, _ in modes:
+            med = _median(runs[label])
             rate = n * updates / med.wall
-            rates = sorted(n * updates / r.wall for r in runs)
-            batched_rate[(n, label)] = (rate, threads * workers)
+            rates = sorted(n * updates / r.wall for r in runs[label])
+            batched_rate[(n, label)] = rate
             if rate > best.get(n, (0.0, ""))[0]:
                 best[n] = (rate, label)
-            loads = ", ".join(f"{r.foreign:.2f}" for r in runs)
-            print(f"  {n:6d} {label:>28s} {med.wall / updates * 1e3:10.2f} "
+            loads = ", ".join(f"{r.foreign:.2f}" for r in runs[label])
+            print(f"  {n:6d} {label:>30s} {med.wall / updates * 1e3:10.2f} "
                   f"{rate:8.0f} ({rates[0]:5.0f}-{rates[-1]:5.0f}) "
                   f"{med.foreign:10.2f} (runs: {loads})")
+    torch.set_num_threads(threads0)
     print(f"\nplain one-by-one baseline (cleanrl layout), {plain_agents} agents x "
           f"{plain_updates} updates each")
     cfg_entropy = 0.98 * np.log(3)
@@ -193,7 +237,7 @@ def training_grid(agent_counts: list[int], thread_counts: list[int], updates: in
         for p in plain:
             for _ in range(5):
                 p.update()
-        with ForeignLoad() as lp:
+        with _Load() as lp:
             for p in plain:
                 for _ in range(plain_updates):
                     p.update()
@@ -201,35 +245,95 @@ def training_grid(agent_counts: list[int], thread_counts: list[int], updates: in
         print(f"  {threads} torch thread(s): {lp.wall / plain_updates / plain_agents * 1e3:6.2f} "
               f"ms per agent-update ({plain_rate[threads]:5.0f} agent-updates/s; foreign load "
               f"{lp.foreign:.2f} cores)")
+    torch.set_num_threads(threads0)
     fastest = max(plain_rate, key=lambda t: plain_rate[t])
     print(f"batched / plain at {plain_agents} agents (plain at its fastest, {fastest} torch "
           "thread(s)): " + ", ".join(
               f"{label} {rate / plain_rate[fastest]:.1f}x"
-              for (n, label), (rate, _) in batched_rate.items() if n == plain_agents))
-    from simstudy.config import StudyConfig
-
-    configured = StudyConfig.__dataclass_fields__["torch_threads"].default
+              for (n, label), rate in batched_rate.items() if n == plain_agents))
     print("\nfastest per agent count: " + "; ".join(
         f"{n} agents: {label} ({r:.0f}/s)" for n, (r, label) in sorted(best.items())))
-    print(f"configured: StudyConfig.torch_threads = {configured}, fixed in the configuration "
-          "and not picked at run time, because torch's thread count changes the bits of the "
-          "training results (workers of one torch thread do not; see "
-          "benchmarks/results/training_threads.txt)")
+    _print_configured(usable_cores(), agent_counts)
 
 
-def profile_update(n_agents: int, updates: int, threads: int) -> None:
-    """torch.profiler's table of one batched update: where each millisecond goes."""
+def _print_configured(cores: int, agent_counts: list[int]) -> None:
+    from simstudy.config import StudyConfig
+
+    fields = StudyConfig.__dataclass_fields__
+    threads = fields["torch_threads"].default
+    field = fields.get("train_processes")
+    setting = (f"StudyConfig.train_processes = {field.default!r}" if field is not None else
+               "StudyConfig.train_processes = 'auto' (proposed; not yet a field of StudyConfig, "
+               "so simstudy runs still train in one process)")
+    print(f"simulator: {setting}: processes = usable cores ({cores} here), at most one per "
+          f"agent ({', '.join(f'{n} agents: {min(cores, n)}' for n in agent_counts)}), "
+          f"StudyConfig.torch_threads = {threads} each; chosen because processes of one "
+          "torch thread do not change the bits of the results (torch's own threads do, see "
+          "benchmarks/results/training_threads.txt) and measured fastest above")
+
+
+_FAMILIES: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("GEMMs", ("bmm", "baddbmm", "mm", "addmm", "matmul")),
+    ("activations", ("tanh", "tanh_backward", "clamp_min", "threshold_backward", "relu")),
+    ("optimiser", ("_fused_adam_", "_foreach_lerp_", "lerp_")),
+    ("data movement", ("cat", "copy_", "index_select", "contiguous", "clone", "_to_copy",
+                       "to", "fill_", "zero_", "zeros", "zeros_like", "empty", "new_empty",
+                       "empty_like", "repeat", "index_put_", "stack", "full_like", "ones",
+                       "new_ones", "resize_", "empty_strided", "full", "scatter_",
+                       "scatter_add_", "gather", "_index_put_impl_", "index")),
+    ("views and dispatch", ("slice", "view", "transpose", "select", "as_strided", "unsqueeze",
+                            "expand", "alias", "detach", "t", "reshape", "_unsafe_view",
+                            "lift_fresh", "squeeze", "permute", "narrow", "unbind",
+                            "_reshape_alias", "item", "_local_scalar_dense", "result_type")),
+)
+"""op families of the profile (aten op names); every other op counts as element-wise
+arithmetic and reductions"""
+
+
+def profile_update(n_agents: int, updates: int) -> None:
+    """Where each millisecond of an update of ``n_agents`` agents goes, by op family, with one
+    torch thread: wall time without the profiler, self CPU time of each op family with it (the
+    same run), and Python overhead = wall minus op time."""
     from torch.profiler import ProfilerActivity, profile
 
-    torch.set_num_threads(threads)
+    threads0 = torch.get_num_threads()
+    torch.set_num_threads(1)
     model = _batched_model(_buffers(n_agents, 7500, np.random.default_rng(0)))
     model.train(20)
-    with profile(activities=[ProfilerActivity.CPU]) as prof, ForeignLoad() as load:
+    with _Load() as load:
         model.train(updates)
-    print(f"\nprofile: {n_agents} agents, {updates} updates, {threads} torch thread(s), "
-          f"{load.wall / updates * 1e3:.2f} ms per update (foreign load {load.foreign:.2f} "
-          f"cores); self CPU time per update = column / {updates}")
-    print(prof.key_averages().table(sort_by="self_cpu_time_total", row_limit=25))
+    with profile(activities=[ProfilerActivity.CPU]) as prof, _Load() as pload:
+        model.train(updates)
+    torch.set_num_threads(threads0)
+    family_of = {op: fam for fam, ops in _FAMILIES for op in ops}
+    ms: dict[str, float] = {}
+    calls: dict[str, int] = {}
+    top: dict[str, list[tuple[float, str, int]]] = {}
+    for ev in prof.key_averages():
+        if not ev.key.startswith("aten::"):
+            continue
+        op = ev.key.removeprefix("aten::")
+        fam = family_of.get(op, "element-wise and reductions")
+        t = ev.self_cpu_time_total / 1e3 / updates  # ms per update
+        ms[fam] = ms.get(fam, 0.0) + t
+        calls[fam] = calls.get(fam, 0) + ev.count
+        top.setdefault(fam, []).append((t, op, ev.count))
+    wall = load.wall / updates * 1e3
+    op_total = sum(ms.values())
+    print(f"\nprofile: one update of {n_agents} agents, one torch thread, {updates} updates: "
+          f"{wall:.2f} ms per update without the profiler (foreign load {load.foreign:.2f} "
+          f"cores), {pload.wall / updates * 1e3:.2f} ms with it (foreign load "
+          f"{pload.foreign:.2f}); op times = self CPU time under the profiler")
+    print(f"  {'family':28s} {'ms/update':>9s} {'share':>6s} {'ops/update':>10s}  largest ops")
+    for fam in [f for f, _ in _FAMILIES[:4]] + ["element-wise and reductions",
+                                                 "views and dispatch"]:
+        t = ms.get(fam, 0.0)
+        biggest = ", ".join(f"{op} {v * 1e3:.0f} us ({c // updates})" for v, op, c in
+                            sorted(top.get(fam, []), reverse=True)[:4])
+        print(f"  {fam:28s} {t:9.3f} {100 * t / wall:5.1f}% {calls.get(fam, 0) / updates:10.0f}"
+              f"  {biggest}")
+    print(f"  {'Python overhead (wall - ops)':28s} {wall - op_total:9.3f} "
+          f"{100 * (wall - op_total) / wall:5.1f}%")
 
 
 def run_timing(preset_name: str, participants: int | None, backend: str | None) -> None:
@@ -261,14 +365,20 @@ def main() -> None:
     ap.add_argument("--plain-updates", type=int, default=100)
     ap.add_argument("--skip-run", action="store_true")
     ap.add_argument("--profile", action="store_true",
-                    help="also print torch.profiler's table of the update at 24 agents")
+                    help="also show where each millisecond of an update goes (24 agents, and "
+                         "one process's shard of them)")
     args = ap.parse_args()
     if not args.skip_run:
         run_timing(args.preset, args.participants, args.backend)
     training_grid(args.agents, args.threads, args.updates, args.repeats, args.plain_agents,
                   args.plain_updates)
     if args.profile:
-        profile_update(24, 100, 1)
+        from simstudy.sharding import usable_cores
+
+        profile_update(24, 100)
+        shard = math.ceil(24 / min(usable_cores(), 24))
+        if shard != 24:
+            profile_update(shard, 100)  # what each process computes with the sharding
 
 
 if __name__ == "__main__":

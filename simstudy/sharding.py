@@ -39,7 +39,7 @@ if TYPE_CHECKING:
     from simstudy.sac import DiscreteSAC, _Session
 
 __all__ = ["can_start_processes", "shard_bounds", "shutdown_workers", "train_sharded",
-           "usable_cores"]
+           "usable_cores", "worker_pids"]
 
 
 def usable_cores() -> int:
@@ -90,6 +90,15 @@ def _executor(workers: int) -> ProcessPoolExecutor:
                                         initializer=_init_worker)
             _pool_size = workers
         return _pool
+
+
+def worker_pids() -> list[int]:
+    """Process ids of the running worker processes (for benchmarks that count their CPU)."""
+    with _lock:
+        if _pool is None:
+            return []
+        # the executor's own table of its processes (pid -> Process); None once shut down
+        return sorted(int(pid) for pid in _pool._processes or {})
 
 
 def shutdown_workers() -> None:
