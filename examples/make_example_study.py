@@ -4,8 +4,10 @@ Usage:  python examples/make_example_study.py [OUT_FOLDER] [--seed N]
 
 The folder has the layout the original ROS 1 game writes (games_info/<run>/data/*.csv) and a
 study.toml: eight No-TL and eight TL participants plus an expert reference team, each playing a
-10-game baseline and 5 x [10 training games, 10 test games]. The games come from a small kinematic
-model of the game (see hrcstats/datasets.py); the same seed always gives the same bytes.
+10-game baseline and 5 x [10 training games, 10 test games]. The games are drawn from a
+statistical model of learning curves (win probability and game length by group and practice; see
+hrcstats/datasets.py), with step rows that obey the game's rules; the same seed always gives the
+same bytes.
 """
 
 from __future__ import annotations

@@ -1,12 +1,35 @@
 """The built-in example study: synthetic game logs in the original ROS 1 game's CSV layout.
 
 :func:`make_example_study` writes a small, fully synthetic study folder (no real participant's
-data): two groups of eight participants and an expert reference team, each playing the thesis
-protocol (a 10-game random-agent baseline, then 5 x [10 training games, 10 test games]). The games
-are played by a simple kinematic model of the game (the 125 Hz velocity-integration loop of the
-original code, a bang-bang "human" on the y axis and an "agent" on the x axis whose skill grows
-with each training session, faster in the TL group). It exists so that every command and doctest
-has data to run on; the realistic simulator is :mod:`simstudy`.
+data): two groups of participants (No TL, TL) and an expert reference team, each playing the
+thesis protocol (a 10-game baseline with a random agent, then 5 x [10 training games, 10 test
+games]). It exists so that every command and doctest has data to run on; the realistic
+simulator is :mod:`simstudy`.
+
+The games are drawn from a statistical model, not played by a model of the game's physics:
+
+* **Outcome.** Team ``i`` wins a game of a block with probability
+  ``logistic(-0.9 + a_i + gain_g * (1 - exp(-practice / 2)))``, where ``a_i ~ N(0, 0.5)`` is
+  the team's own level, ``practice`` the offline training sessions before the block (0 in the
+  baseline, where the agent is random and only half of ``a_i`` shows) and ``gain_g`` the
+  group's learning gain (No TL 1.6, TL 2.8, the expert 5). Training games are played with an
+  exploring agent: 0.4 lower on the same scale.
+* **Steps of a won game.** ``k = 11 + lognormal(log(m), 0.35)`` with the median
+  ``m = 25 + 85 exp(-0.45 practice * s_g)`` (``s_g`` = 1, 1.3 and 2.5 by group), at most 149;
+  a lost game runs to the time-out of 150 steps. The reward sum follows the game's rules
+  (``11 - k`` for a win, ``-150`` for a loss), so the score is ``161 - k`` or 0.
+* **Steps.** A won game moves from its start (on one of the agent's start edges, 8 cm either
+  side of the goal, at any height within 8 cm of it, as in the real runs) to within 6 mm of the
+  goal along a smooth curve (the human's axis y first, the agent's axis x later) with small
+  noise; a lost game wanders in the workspace, drawn to the goal's height but not settling.
+  Step rows give the state before and after each 200 ms decision; velocities are the
+  differences of positions, the agent's action the sign of its change in x velocity.
+* **Duration and distance.** Duration ``k x 0.2 s`` plus up to 20 ms of wall-clock jitter; the
+  travelled distance is the sum of the straight segments between the logged positions times
+  ``1 + U(0.01, 0.05)`` (the arm's path between decisions is not straight).
+
+Every game therefore obeys the rules that :mod:`hrcstats.sources.rules` checks. The goal and the
+workspace are those of :class:`hrcstats.manifest.Design` (the original study's).
 """
 
 from __future__ import annotations
@@ -20,20 +43,28 @@ from pathlib import Path
 import numpy as np
 
 from hrcstats.instruments import Instrument, load_instrument
+from hrcstats.manifest import Design, Manifest, Survey, Team
 from hrcstats.sources.ros1_csv import GAME_LOG_COLUMNS, STEP_LOG_COLUMNS
 
 __all__ = ["example_study_path", "make_example_study"]
 
-_GOAL = np.array([-0.265, 0.251])
-_BOX_LOW = np.array([-0.359, 0.160])
-_BOX_HIGH = np.array([-0.179, 0.340])
-_AGENT_EDGES = (-0.345, -0.184)
-_TICK_S = 0.008  # the 125 Hz command loop
-_TICKS_PER_STEP = 25  # 0.2 s agent decisions
-_MAX_STEPS = 150
-_ACC_AGENT = 0.2
-_ACC_HUMAN = 0.1
-_V_MAX = 0.2
+_DESIGN = Design()
+_GOAL = np.array(_DESIGN.goal)
+_LOW = np.array([r[0] for r in _DESIGN.workspace])
+_HIGH = np.array([r[1] for r in _DESIGN.workspace])
+_START_OFFSET_M = 0.08
+"""Distance of the agent's start edges from the goal, and the spread of start heights (m)."""
+_STEP_S = _DESIGN.step_s
+_MAX_STEPS = _DESIGN.max_steps
+_MAX_V = 0.2
+"""Velocity limit of each axis (m/s)."""
+_AGENT_ACC = (0.0, 0.2, -0.2)
+"""Commanded acceleration of the agent's actions 0, 1, 2 (m/s^2)."""
+
+_GAIN = {"NoTL": 1.6, "TL": 2.8, "expert": 5.0}
+"""Learning gain of the win probability (logit) at full practice, by group."""
+_SPEED = {"NoTL": 1.0, "TL": 1.3, "expert": 2.5}
+"""How fast a group's won games get shorter with practice."""
 
 
 @dataclass(frozen=True)
@@ -41,79 +72,86 @@ class _Team:
     id: str
     group: str
     folder: str
-    agent_skill: tuple[float, ...]  # per block: probability of the helpful action
-    human_noise: float
+    level: float
+    """the team's own level (logit of the win probability)"""
+    reference: bool = False
 
 
-def _teams(per_group: int) -> list[_Team]:
-    """No-TL participants first, then TL, then the expert; individual skill varies."""
-    curves = {"NoTL": (0.0, 0.03, 0.05, 0.07, 0.09, 0.10),
-              "TL": (0.0, 0.08, 0.14, 0.19, 0.23, 0.26)}
+def _teams(per_group: int, reference: bool, rng: np.random.Generator) -> list[_Team]:
+    """No-TL participants first, then TL, then the expert."""
     teams = []
-    for g, (group, curve) in enumerate(curves.items()):
-        suffix = "no_TL" if group == "NoTL" else "LfD_TL"
+    for g, (group, suffix) in enumerate((("NoTL", "no_TL"), ("TL", "LfD_TL"))):
         for k in range(per_group):
             pid = f"P{g * per_group + k + 1:02d}"
-            talent = 0.7 + 0.6 * (k % 4) / 3  # 0.7 .. 1.3 times the group's learning curve
             teams.append(_Team(pid, group, f"70K_every10_uniform_200ms_{pid}_{suffix}_1",
-                               tuple(talent * s for s in curve), 0.35 - 0.1 * (k % 2)))
-    teams.append(_Team("expert", "expert", "70K_every10_uniform_200ms_expert_LfD_TL_1",
-                       (0.0, 0.75, 0.8, 0.85, 0.88, 0.9), 0.05))
+                               float(rng.normal(0.0, 0.5))))
+    if reference:
+        teams.append(_Team("expert", "expert", "70K_every10_uniform_200ms_expert_LfD_TL_1",
+                           0.5, reference=True))
     return teams
 
 
-def _play(rng: np.random.Generator, n: int, agent_skill: np.ndarray, human_noise: np.ndarray):
-    """Play ``n`` games at once; returns per-game summaries and per-step rows."""
-    pos = np.column_stack([rng.choice(_AGENT_EDGES, n), rng.uniform(0.17, 0.33, n)])
-    vel = np.zeros((n, 2))
-    human_key = np.zeros(n)  # the latched key command (+1, 0, -1)
-    seen = np.column_stack([pos, vel])  # what the human saw at the previous decision
-    active = np.ones(n, dtype=bool)
-    steps = np.zeros(n, dtype=np.int64)
-    won = np.zeros(n, dtype=bool)
-    distance = np.zeros(n)
-    rows: list[list[np.ndarray]] = [[] for _ in range(n)]
-    for _ in range(_MAX_STEPS):
-        idx = np.flatnonzero(active)
-        if len(idx) == 0:
-            break
-        # Agent (x axis): the helpful action with probability skill, else uniform random.
-        ex = _GOAL[0] - pos[idx, 0] - 0.6 * vel[idx, 0]
-        helpful = np.where(np.abs(ex) < 0.004, 0, np.where(ex > 0, 1, 2))
-        random_action = rng.integers(0, 3, len(idx))
-        agent = np.where(rng.random(len(idx)) < agent_skill[idx], helpful, random_action)
-        # Human (y axis): a bang-bang controller with a dead band, noisy key presses, latched.
-        # It reacts to the state of the previous decision (a 0.2 s reaction delay).
-        ey = _GOAL[1] - seen[idx, 1] - 0.8 * seen[idx, 3]
-        wanted = np.where(np.abs(ey) < 0.004, 0.0, np.sign(ey))
-        noisy = rng.random(len(idx)) < human_noise[idx]
-        wanted = np.where(noisy, rng.integers(-1, 2, len(idx)), wanted)
-        human_key[idx] = wanted
-        acc = np.column_stack([np.select([agent == 1, agent == 2], [_ACC_AGENT, -_ACC_AGENT], 0.0),
-                               _ACC_HUMAN * human_key[idx]])
-        seen[idx] = np.column_stack([pos[idx], vel[idx]])
-        p, v = pos[idx].copy(), vel[idx].copy()
-        p0, v0 = p.copy(), v.copy()
-        for _ in range(_TICKS_PER_STEP):
-            v = np.clip(v + _TICK_S * acc, -_V_MAX, _V_MAX)
-            ahead = p + 0.01 * v
-            v = np.where((ahead < _BOX_LOW) | (ahead > _BOX_HIGH), 0.0, v)  # boundary stop
-            step = v * _TICK_S
-            distance[idx] += np.hypot(step[:, 0], step[:, 1])
-            p = p + step
-        pos[idx], vel[idx] = p, v
-        steps[idx] += 1
-        for k, g in enumerate(idx):
-            rows[g].append(np.array([
-                _ACC_HUMAN * human_key[g], agent[k], *p0[k], *v0[k], *p[k], *v[k],
-                _ACC_HUMAN / 5 * human_key[g], acc[k, 0],
-            ]))
-        at_goal = (np.hypot(*(p - _GOAL).T) <= 0.01) & (np.hypot(*v.T) <= 0.05)
-        won[idx[at_goal]] = True
-        active[idx[at_goal]] = False
-    rewards = np.where(won, 11 - steps, -_MAX_STEPS).astype(float)
-    durations = steps * 0.2 + rng.uniform(0.0, 0.02, n)
-    return rewards, durations, distance, steps, rows
+def _win_probability(team: _Team, practice: int, training: bool) -> float:
+    if practice == 0 and not training:  # the baseline: a uniformly random agent
+        logit = -0.9 + 0.5 * team.level
+    else:
+        logit = -0.9 + team.level + _GAIN[team.group] * (1 - np.exp(-practice / 2))
+        logit -= 0.4 if training else 0.0
+    return float(1 / (1 + np.exp(-logit)))
+
+
+def _won_steps(team: _Team, practice: int, rng: np.random.Generator) -> int:
+    median = 25 + 85 * np.exp(-0.45 * practice * _SPEED[team.group])
+    return int(min(_MAX_STEPS - 1, 11 + round(float(np.exp(rng.normal(np.log(median), 0.35))))))
+
+
+def _path(rng: np.random.Generator, steps: int, won: bool) -> np.ndarray:
+    """Positions at the ``steps + 1`` decision instants of one game, shape ``(steps + 1, 2)``."""
+    start = _GOAL + _START_OFFSET_M * np.array([rng.choice([-1.0, 1.0]), rng.uniform(-1, 1)])
+    u = np.arange(steps + 1) / steps
+    if won:
+        end = _GOAL + rng.uniform(-0.004, 0.004, 2)
+        # y (the human's axis) settles early, x (the agent's) follows: both smooth from 0 to 1
+        progress = np.column_stack([u * u * (3 - 2 * u), 1 - (1 - u) ** 3])
+        wobble = rng.normal(0, 0.003, (steps + 1, 2)).cumsum(axis=0) * np.sin(np.pi * u)[:, None]
+        path = start + (end - start) * progress + wobble * 0.3
+        path[-1] = end
+    else:
+        path = np.empty((steps + 1, 2))
+        path[0] = start
+        drift = rng.normal(0, 0.006, (steps, 2))
+        for j in range(steps):
+            pull = np.array([0.0, 0.15 * (_GOAL[1] - path[j, 1])])  # y towards the goal height
+            path[j + 1] = np.clip(path[j] + pull + drift[j], _LOW + 0.002, _HIGH - 0.002)
+    # no step faster than the velocity limit on either axis
+    limit = 0.9 * _MAX_V * _STEP_S
+    for j in range(steps):
+        path[j + 1] = path[j] + np.clip(path[j + 1] - path[j], -limit, limit)
+    return path
+
+
+def _step_rows(rng: np.random.Generator, path: np.ndarray) -> np.ndarray:
+    """The rows of ``rl_test_data.csv`` / ``rl_data.csv`` for one game (without terminator)."""
+    v = np.vstack([np.zeros((1, 2)), np.diff(path, axis=0) / _STEP_S])  # velocity at instants
+    prev_p, next_p, prev_v, next_v = path[:-1], path[1:], v[:-1], v[1:]
+    dvx = next_v[:, 0] - prev_v[:, 0]
+    agent = np.where(dvx > 0.005, 1, np.where(dvx < -0.005, 2, 0))
+    key = np.sign(np.round((next_v[:, 1] - prev_v[:, 1]) / 0.01))  # the human's latched key
+    return np.column_stack([0.1 * key, agent, prev_p, prev_v, next_p, next_v, 0.02 * key,
+                            np.asarray(_AGENT_ACC)[agent]])
+
+
+def _game(rng: np.random.Generator, team: _Team, practice: int,
+          training: bool) -> tuple[tuple[float, float, float, int], np.ndarray, bool]:
+    """One game: ``(reward sum, duration, distance, steps)``, its step rows, won."""
+    won = bool(rng.random() < _win_probability(team, practice, training))
+    steps = _won_steps(team, practice, rng) if won else _MAX_STEPS
+    path = _path(rng, steps, won)
+    chords = float(np.hypot(*np.diff(path, axis=0).T).sum())
+    distance = chords * (1 + rng.uniform(0.01, 0.05))
+    duration = steps * _STEP_S + rng.uniform(0.0, 0.02)
+    reward = float(11 - steps if won else -_MAX_STEPS)
+    return (reward, duration, distance, steps), _step_rows(rng, path), won
 
 
 def _likert(inst: Instrument, rng: np.random.Generator, trait: dict[str, float],
@@ -141,14 +179,14 @@ def _csv_text(rows: list[list[str]]) -> str:
 
 
 def _write_surveys(folder: Path, rng: np.random.Generator, teams: list[_Team],
-                   block_wins: dict[str, list[int]]) -> list[str]:
+                   block_wins: dict[str, list[int]]) -> list[Survey]:
     """Questionnaire 1 (Google Forms CSV, Greek), JoC per block and Questionnaire 2.
 
-    Returns the ``[[surveys]]`` entries for study.toml.
+    Returns the ``[[surveys]]`` entries of the manifest.
     """
     ipip, pvq, gaais = (load_instrument(i) for i in ("ipip50", "pvq21", "gaais"))
     q2, demographics = load_instrument("hrc_questionnaire2"), load_instrument("demographics")
-    people = [t for t in teams if t.group != "expert"]
+    people = [t for t in teams if not t.reference]
     surveys = folder / "surveys"
     surveys.mkdir()
     # Questionnaire 1, before the game: a Google Forms export with the Greek texts as given.
@@ -185,26 +223,16 @@ def _write_surveys(folder: Path, rng: np.random.Generator, teams: list[_Team],
         answers = _likert(q2, rng, dict.fromkeys(subscale_of.values(), z), subscale_of)
         rows.append([team.id, *[f"{answers[item.id]:g}" for item in q2.items]])
     (surveys / "questionnaire2.csv").write_text(_csv_text(rows), encoding="utf-8")
-    joc_columns = ", ".join(f'"joc_{label}" = "joc:joc@{label}"' for label in labels)
     return [
-        "",
-        "[[surveys]]",
-        'file = "surveys/questionnaire1.csv"',
-        'instruments = ["demographics", "ipip50", "pvq21", "gaais"]',
-        'participant_column = "Κωδικός συμμετέχοντα"',
-        'occasion = "pre"',
-        "",
-        "[[surveys]]",
-        'file = "surveys/joc.csv"',
-        'instruments = ["joc"]',
-        'participant_column = "participant"',
-        f"columns = {{ {joc_columns} }}",
-        "",
-        "[[surveys]]",
-        'file = "surveys/questionnaire2.csv"',
-        'instruments = ["hrc_questionnaire2"]',
-        'participant_column = "participant"',
-        'occasion = "post"',
+        Survey("surveys/questionnaire1.csv", {
+            "instruments": ["demographics", "ipip50", "pvq21", "gaais"],
+            "participant_column": "Κωδικός συμμετέχοντα", "occasion": "pre"}),
+        Survey("surveys/joc.csv", {
+            "instruments": ["joc"], "participant_column": "participant",
+            "columns": {f"joc_{label}": f"joc:joc@{label}" for label in labels}}),
+        Survey("surveys/questionnaire2.csv", {
+            "instruments": ["hrc_questionnaire2"], "participant_column": "participant",
+            "occasion": "post"}),
     ]
 
 
@@ -216,7 +244,8 @@ def _write_csv(path: Path, header: tuple[str, ...], rows: np.ndarray) -> None:
 
 def make_example_study(out: str | os.PathLike[str], *, seed: int = 7, games_per_block: int = 10,
                        training_sessions: int = 5, participants_per_group: int = 8,
-                       surveys: bool = True) -> Path:
+                       surveys: bool = True, reference: bool = True,
+                       title: str = "Example study (synthetic)") -> Path:
     """Write the synthetic example study folder ``out`` (replacing an earlier one atomically).
 
     Parameters
@@ -234,79 +263,65 @@ def make_example_study(out: str | os.PathLike[str], *, seed: int = 7, games_per_
     surveys
         Also write the questionnaire exports (Questionnaire 1 as a Google Forms CSV, judgement
         of control after each test block, Questionnaire 2) and their ``[[surveys]]`` entries.
+    reference
+        Also write the expert's run as a ``[[reference]]`` team.
+    title
+        The study's title.
 
     Returns
     -------
     pathlib.Path
         The study folder.
+
+    Notes
+    -----
+    The statistical model of the games is described in the module docstring.
     """
     out = Path(out)
     rng = np.random.default_rng(seed)
-    teams = _teams(participants_per_group)
+    teams = _teams(participants_per_group, reference, rng)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent if out.parent.exists()
                                 else None))
     try:
-        logs: dict[str, dict[str, list]] = {t.id: {"test": [], "train": []} for t in teams}
         schedule = [("test", 0)] + [(phase, b) for b in range(1, training_sessions + 1)
                                     for phase in ("train", "test")]
-        for phase, block in schedule:
-            n = games_per_block * len(teams)
-            skill = np.repeat([t.agent_skill[min(block, len(t.agent_skill) - 1)] for t in teams],
-                              games_per_block)
-            noise = np.repeat([t.human_noise * (1 - 0.08 * block) for t in teams], games_per_block)
-            rewards, durations, distance, steps, rows = _play(rng, n, skill, noise)
-            for i, team in enumerate(teams):
-                for g in range(i * games_per_block, (i + 1) * games_per_block):
-                    logs[team.id][phase].append(
-                        (rewards[g], durations[g], distance[g], steps[g], rows[g])
-                    )
+        block_wins: dict[str, list[int]] = {t.id: [] for t in teams}
         for team in teams:
             data = tmp / "games_info" / team.folder / "data"
             data.mkdir(parents=True)
+            logs: dict[str, tuple[list, list]] = {"test": ([], []), "train": ([], [])}
+            for phase, block in schedule:
+                # a training block is played before its session: practice = sessions before
+                practice = block - 1 if phase == "train" else block
+                wins = 0
+                for _ in range(games_per_block):
+                    summary, rows, won = _game(rng, team, practice, phase == "train")
+                    logs[phase][0].append(summary)
+                    logs[phase][1].extend([*rows, np.zeros(len(STEP_LOG_COLUMNS))])
+                    wins += won
+                if phase == "test":
+                    block_wins[team.id].append(wins)
             for phase, (game_file, step_file) in {"test": ("test_data.csv", "rl_test_data.csv"),
                                                   "train": ("data.csv", "rl_data.csv")}.items():
-                games = logs[team.id][phase]
-                summary = np.array([[r, d, dist, s] for r, d, dist, s, _ in games])
+                table = np.array(logs[phase][0], dtype=float).reshape(-1, 4)
                 header = GAME_LOG_COLUMNS
                 if phase == "train":
-                    summary = np.column_stack([np.zeros(len(summary)), summary])
+                    table = np.column_stack([np.zeros(len(table)), table])
                     header = ("expert", *GAME_LOG_COLUMNS)
-                _write_csv(data / game_file, header, summary)
-                step_rows = [row for *_, game_rows in games
-                             for row in [*game_rows, np.zeros(len(STEP_LOG_COLUMNS))]]
-                _write_csv(data / step_file, STEP_LOG_COLUMNS, np.array(step_rows))
-        labels = ", ".join(f'"{b}"' for b in ["Baseline", *map(str, range(2, training_sessions
-                                                                          + 2))])
-        toml = [
-            'format = "hrcstats-study/1"',
-            'title = "Example study (synthetic)"',
-            "",
-            "[design]",
-            'between = "group"',
-            'groups = ["NoTL", "TL"]',
-            f"test_block_labels = [{labels}]",
-            f"games_per_block = {games_per_block}",
-            "max_game_s = 30.0",
-            "step_s = 0.2",
-            "",
-            "[source]",
-            'kind = "ros1-csv"',
-        ]
-        for team in teams:
-            table = "reference" if team.group == "expert" else "participants"
-            toml += ["", f"[[{table}]]", f'id = "{team.id}"']
-            if table == "participants":
-                toml.append(f'group = "{team.group}"')
-            toml.append(f'run = "games_info/{team.folder}"')
-        block_wins = {
-            team.id: [int(np.sum([r > -_MAX_STEPS for r, *_ in
-                                  logs[team.id]["test"][b:b + games_per_block]]))
-                      for b in range(0, len(logs[team.id]["test"]), games_per_block)]
-            for team in teams
-        }
-        if surveys:
-            toml += _write_surveys(tmp, rng, teams, block_wins)
-        (tmp / "study.toml").write_text("\n".join(toml) + "\n", encoding="utf-8")
+                _write_csv(data / game_file, header, table)
+                _write_csv(data / step_file, STEP_LOG_COLUMNS, np.array(logs[phase][1]))
+        labels = ("Baseline", *map(str, range(2, training_sessions + 2)))
+        manifest = Manifest(
+            Design(between="group", groups=("NoTL", "TL"), test_block_labels=labels,
+                   games_per_block=games_per_block),
+            participants=tuple(Team(t.id, f"games_info/{t.folder}", t.group) for t in teams
+                               if not t.reference),
+            references=tuple(Team(t.id, f"games_info/{t.folder}") for t in teams
+                             if t.reference),
+            surveys=tuple(_write_surveys(tmp, rng, teams, block_wins)) if surveys else (),
+            title=title,
+        )
+        manifest.write(tmp)
         if out.exists():
             shutil.rmtree(out)
         out.parent.mkdir(parents=True, exist_ok=True)

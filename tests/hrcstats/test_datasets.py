@@ -53,3 +53,28 @@ def test_example_study_questionnaires_score_cleanly(tmp_path):
     assert joc["score"].between(1, 9).all()
     ipip = study.scores[study.scores["instrument"] == "ipip50"]
     assert ipip["score"].between(10, 50).all() and len(ipip) == 4 * 5
+
+
+def test_the_generator_draws_learning_curves_that_obey_the_rules(tmp_path):
+    from hrcstats.measures import block_measures
+
+    study = load_study(make_example_study(tmp_path / "ex", surveys=False))  # rules checked
+    test = study.games[study.games["phase"] == "test"]
+    won = test[test["outcome"] == "win"]
+    assert (won["reward_sum"] == 11 - won["steps"]).all() and won["steps"].max() < 150
+    blocks = block_measures(test)
+    medians = blocks.groupby(["group", "block"])["mean_score"].median().unstack()
+    # both groups improve from the baseline to the last block, TL more than No TL
+    assert (medians[6] > medians[1] + 30).all()
+    assert medians.loc["TL", 6] - medians.loc["TL", 1] > medians.loc["NoTL", 6] - medians.loc[
+        "NoTL", 1]
+    # won games end within 1 cm of the design's goal, and every step stays in the workspace
+    steps = study.steps
+    last = steps.groupby(["participant", "phase", "game"], observed=True).tail(1)
+    ends = last.merge(study.games, on=["participant", "phase", "game"])
+    ends = ends[ends["outcome"] == "win"]
+    goal = study.design.goal
+    assert (((ends["x_next"] - goal[0]) ** 2 + (ends["y_next"] - goal[1]) ** 2) ** 0.5
+            <= 0.01).all()
+    (x0, x1), (y0, y1) = study.design.workspace
+    assert steps["x"].between(x0, x1).all() and steps["y"].between(y0, y1).all()
