@@ -642,19 +642,20 @@ class DiscreteSAC:
         y = reward + cfg.gamma * (1.0 - done) * self._soft_value(
             p_all[:, :, bs : 2 * bs], logp_all[:, :, bs : 2 * bs], q_all[2 * n : 4 * n], alpha)
         a2 = action.repeat(2, 1)[:, None, :]  # [2n, 1, B]: the action, for both twins
-        w2 = weight.repeat(2, 1)
         q_a = q.gather(1, a2)[:, 0]  # [2n, B]
-        td = q_a - y.repeat(2, 1)
-        critic_loss = _twin_sum((td ** 2 * w2).sum(-1), n)  # [n]
-        g_qa = 2.0 * w2 * td  # d critic_loss / d q_a
+        # twin-stacked [2n, B] quantities as [2, n, B] views, so that per-agent ones broadcast
+        td = q_a.view(2, n, bs) - y
+        critic_loss = _twin_sum((td ** 2 * weight).sum(-1).view(2 * n), n)  # [n]
+        g_qa = 2.0 * weight * td  # d critic_loss / d q_a
         if use_nstep:
             y_n = ret + discount * (1.0 - end_done) * self._soft_value(
                 p_all[:, :, 2 * bs :], logp_all[:, :, 2 * bs :], q_all[4 * n :], alpha)
-            td_n = q_a - y_n.repeat(2, 1)
+            td_n = q_a.view(2, n, bs) - y_n
             lam = self._weights("nstep_weight")[lo:hi]
-            critic_loss = critic_loss + lam * _twin_sum((td_n ** 2 * w2).sum(-1), n)
-            g_qa = g_qa + 2.0 * lam.repeat(2)[:, None] * w2 * td_n
-        g_q = torch.zeros_like(q).scatter_(1, a2, g_qa[:, None])
+            critic_loss = critic_loss + lam * _twin_sum((td_n ** 2 * weight).sum(-1).view(2 * n),
+                                                        n)
+            g_qa = g_qa + 2.0 * lam[:, None] * weight * td_n
+        g_q = torch.zeros_like(q).scatter_(1, a2, g_qa.view(2 * n, 1, bs))
         if use_margin:  # large-margin classification on the demonstration rows
             demo_w = is_demo * (weight > 0)
             per_row = (self._weights("margin_weight")[lo:hi, None] * demo_w
@@ -748,14 +749,19 @@ class DiscreteSAC:
         """Write the gradients of agents ``lo .. hi - 1`` into ``params``' ``.grad`` (twin-
         stacked: the first half of each gradient is critic 1, the second critic 2)."""
         m = hi - lo
+        whole = twins and (lo, hi) == (0, self.n)  # both twins' rows are one block
+        dst, src = [], []
         for p, g in zip(params, grads, strict=True):
             assert p.grad is not None
-            tail = tuple(slice(k) for k in g.shape[1:])
-            if twins:
-                p.grad[(slice(lo, hi), *tail)] = g[:m]
-                p.grad[(slice(self.n + lo, self.n + hi), *tail)] = g[m:]
+            grad = p.grad[:, : g.shape[1]] if g.shape[1] < p.shape[1] else p.grad
+            if whole or not twins:
+                dst.append(grad[lo : lo + len(g)])
+                src.append(g)
             else:
-                p.grad[(slice(lo, hi), *tail)] = g
+                dst += [grad[lo:hi], grad[self.n + lo : self.n + hi]]
+                src += [g[:m], g[m:]]
+        torch._foreach_copy_(dst, src)  # one call for all: a Python slice assignment each
+        # costs more than its copy
 
     def _all_parameters(self) -> list[torch.Tensor]:
         return [*self.actor.parameters(), *self.critic.parameters(), self._alpha_param]
