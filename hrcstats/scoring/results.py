@@ -1,0 +1,90 @@
+"""The result of scoring one survey export."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import pandas as pd
+
+from hrcstats.instruments import Instrument
+from hrcstats.scoring.problems import SurveyProblem
+
+__all__ = ["SurveyScores"]
+
+
+@dataclass(frozen=True)
+class SurveyScores:
+    """Scores of one survey export, with everything found on the way.
+
+    Attributes
+    ----------
+    source
+        The file scored.
+    dialect, encoding
+        How it was read.
+    instruments
+        The instruments scored, by id.
+    responses
+        Tidy answers: :data:`RESPONSE_COLUMNS` (``answer`` as given; ``value`` the number on
+        the scale as answered, before reversal; categorical items carry their code in
+        ``answer`` and NaN in ``value``).
+    scores
+        Tidy scores: :data:`SCORE_COLUMNS`.
+    reliability
+        One row per instrument, occasion and item-based subscale: ``n, k, alpha, std_alpha,
+        alpha_ci_low, alpha_ci_high, omega, inter_item_r`` and the published values
+        (``published``, ``published_source``, ``published_verified``).
+    problems
+        Every :class:`SurveyProblem`, in file order.
+    notes
+        Things done that are not problems (encoding, ignored rows, unmatched columns).
+    """
+
+    source: Path | None
+    dialect: str
+    encoding: str
+    instruments: dict[str, Instrument]
+    responses: pd.DataFrame
+    scores: pd.DataFrame
+    reliability: pd.DataFrame
+    problems: tuple[SurveyProblem, ...]
+    notes: tuple[str, ...]
+
+    def wide(self) -> pd.DataFrame:
+        """One row per participant (and occasion), one column ``<instrument>_<subscale>``."""
+        s = self.scores
+        if s.empty:
+            return pd.DataFrame(columns=["participant"])
+        s = s.assign(column=s["instrument"] + "_" + s["subscale"])
+        order = list(dict.fromkeys(s["column"]))
+        index = ["participant", "group", "occasion"]
+        wide = s.pivot_table(index=index, columns="column", values="score", aggfunc="first",
+                             dropna=False, sort=False)
+        wide = wide.reindex(columns=order).reset_index()
+        wide.columns.name = None
+        first_row = s.drop_duplicates(["participant", "occasion"])
+        wide = wide.set_index(["participant", "occasion"]).loc[
+            list(zip(first_row["participant"], first_row["occasion"], strict=True))
+        ].reset_index()
+        wide = wide[["participant", "group", "occasion", *order]]
+        if (wide["group"] == "").all():
+            wide = wide.drop(columns="group")
+        if (wide["occasion"] == "").all():
+            wide = wide.drop(columns="occasion")
+        return wide
+
+    def to_frame(self) -> pd.DataFrame:
+        return self.wide()
+
+    def problem_lines(self) -> list[str]:
+        return [p.message for p in self.problems]
+
+    def to_csv(self, path: str | os.PathLike[str] | None = None) -> str:
+        """Write :meth:`wide` as CSV (``path`` or return the text); floats with up to 10
+        significant digits, ``\\n`` line ends, so the output is byte-stable."""
+        text = self.wide().to_csv(index=False, lineterminator="\n", float_format="%.10g")
+        if path is not None:
+            Path(path).write_text(text, encoding="utf-8")
+        return text
