@@ -1,9 +1,9 @@
 """Number formatting for the report, in APA style.
 
 These functions are registered as jinja2 filters by :mod:`hrcstats.report.render` (so templates
-write ``{{ row.p_value | fmt_p }}``) and are used by :mod:`hrcstats.report.context` where a
-sentence is assembled in Python. They are pure and deterministic: the same value always gives the
-same string, whatever the locale.
+write ``{{ row.p_value | fmt_p }}``) and are used by :mod:`hrcstats.report.sections` where a
+sentence is assembled in Python. They are pure and deterministic: the same value always gives
+the same string, whatever the locale.
 
 APA conventions followed (``../shared/reference/ecosystem.md`` section 4.3): no leading zero for
 values bounded by 1 (*p*, *r*, proportions), *p* to three decimals and ``< .001`` below that,
@@ -34,6 +34,7 @@ __all__ = [
     "fmt_r",
     "fmt_range",
     "is_missing",
+    "sd_note",
 ]
 
 MISSING = "\u2013"
@@ -136,7 +137,7 @@ _CELL_FORMATS = {
 
 
 def fmt_cell(cell: Any) -> str | Markup:
-    """Format a table cell of :class:`hrcstats.report.context.Cell`: its value in its style.
+    """Format a table cell of :class:`hrcstats.report.views.Cell`: its value in its style.
 
     A cell whose style is ``"text"`` prints its value as text (escaped by the template); a cell
     whose style is ``"html"`` holds trusted markup built in Python.
@@ -155,6 +156,13 @@ def fmt_cell(cell: Any) -> str | Markup:
         raise ValueError(f"unknown cell style {style!r}; use one of {sorted(_CELL_FORMATS)}, "
                          "'text' or 'html'") from None
     return formatter(value, getattr(cell, "digits", 2))
+
+
+def sd_note(ddof: int) -> str:
+    """The line under a table that says which standard deviation it prints."""
+    if ddof == 1:
+        return "SD = sample standard deviation (divisor n \u2212 1)"
+    return "SD = population standard deviation (divisor n), as the thesis printed it"
 
 
 def apa_stat(symbol: str | Markup, value: str) -> Markup:

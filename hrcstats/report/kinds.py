@@ -19,8 +19,11 @@ A kind is data, not code, so that a lab can add one without writing Python::
     [[sections]]
     id = "learning_curves"              # one of SECTION_IDS
     title = "Learning curves"           # optional; a default title otherwise
-    individual = true                   # options of this section
+    individual = true                   # options of this section (hrcstats.report.options)
     intro = "A paragraph shown above the section's content."
+
+A key of ``[options]`` is a report-wide option or a default of every section that has an option
+of that name; any other key, anywhere, is an error naming the file, the section and the key.
 
 A kind is named by its folder in :func:`hrcstats.resources.reports_dir` (``"thesis"``), or given
 as the path of any folder holding a ``report.toml`` (whose templates may extend the shared ones).
@@ -34,9 +37,22 @@ from pathlib import Path
 from typing import Any
 
 from hrcstats.errors import HrcStatsError
+from hrcstats.report.options import (
+    SECTION_OPTIONS,
+    OptionError,
+    ReportOptions,
+    report_options,
+    section_options,
+)
 from hrcstats.resources import reports_dir
 
-__all__ = ["KindError", "ReportKind", "SectionSpec", "available_kinds", "load_kind"]
+__all__ = ["SECTION_IDS", "KindError", "ReportKind", "SectionSpec", "available_kinds",
+           "load_kind"]
+
+SECTION_IDS: tuple[str, ...] = tuple(SECTION_OPTIONS)
+"""The section ids a kind may list."""
+
+_ENTRY_KEYS = ("id", "title", "intro", "template")
 
 
 class KindError(HrcStatsError, ValueError):
@@ -50,16 +66,29 @@ class SectionSpec:
     Attributes
     ----------
     id
-        The section's builder (one of :data:`hrcstats.report.context.SECTION_IDS`).
+        The section (one of :data:`SECTION_IDS`).
     title
-        Its heading ("" = the builder's default title).
+        Its heading ("" = the section's default title).
     options
-        Every other key of the entry, on top of the kind's ``[options]``.
+        Its options (the frozen dataclass of :data:`hrcstats.report.options.SECTION_OPTIONS`
+        for ``id``): the entry's own keys on top of the kind's ``[options]``; None: the
+        defaults.
+    intro
+        A paragraph shown above the section's content ("" for none).
+    template
+        The template that shows the section ("" = ``sections/<id>.html.j2`` of the kind, of
+        ``reports/_shared``, or the generic one).
     """
 
     id: str
     title: str = ""
-    options: dict[str, Any] = field(default_factory=dict)
+    options: Any = None
+    intro: str = ""
+    template: str = ""
+
+    def resolved_options(self) -> Any:
+        """The options, the section's defaults when none were given."""
+        return self.options if self.options is not None else SECTION_OPTIONS[self.id]()
 
 
 @dataclass(frozen=True, slots=True)
@@ -79,9 +108,12 @@ class ReportKind:
     template
         The page template, relative to ``folder``.
     options
-        ``[options]``: defaults shared by every section.
+        The report-wide options of ``[options]``.
     sections
         The sections in display order.
+    defaults
+        ``[options]`` as written: the defaults of every section's options (a section added by
+        ``--compare`` takes its options from here).
     """
 
     name: str
@@ -89,8 +121,13 @@ class ReportKind:
     title: str
     description: str
     template: str
-    options: dict[str, Any]
+    options: ReportOptions
     sections: tuple[SectionSpec, ...]
+    defaults: dict[str, Any] = field(default_factory=dict)
+
+    def spec(self, section: str) -> SectionSpec:
+        """A section this kind does not list, with the kind's ``[options]`` as its options."""
+        return SectionSpec(section, options=section_options(section, self.defaults, {}, ""))
 
 
 def available_kinds() -> tuple[str, ...]:
@@ -100,20 +137,20 @@ def available_kinds() -> tuple[str, ...]:
                         if not p.parent.name.startswith("_")))
 
 
-def load_kind(kind: str | Path, *, known_sections: tuple[str, ...] = ()) -> ReportKind:
-    """Read a report kind by name or folder path.
+def load_kind(kind: str | Path) -> ReportKind:
+    """Read a report kind by name or folder path, checking every option.
 
     Parameters
     ----------
     kind
         A built-in kind's name (``"thesis"``, ``"summary"``) or a folder with a ``report.toml``.
-    known_sections
-        Section ids that exist; an unknown id in ``[[sections]]`` is an error naming them.
 
     Raises
     ------
     KindError
-        The kind does not exist or its ``report.toml`` is invalid.
+        The kind does not exist or its ``report.toml`` is invalid: not TOML, no template, an
+        unknown section id, an unknown option key or a value of the wrong type (the message
+        names the file, the section and the key).
     """
     folder = Path(kind)
     if not (folder / "report.toml").is_file():
@@ -132,23 +169,41 @@ def load_kind(kind: str | Path, *, known_sections: tuple[str, ...] = ()) -> Repo
     template = raw.get("template", "index.html.j2")
     if not isinstance(template, str) or not (folder / template).is_file():
         problems.append(f"template = {template!r} is not a file in {folder}")
-    options = raw.get("options", {})
-    if not isinstance(options, dict):
+    defaults = raw.get("options", {})
+    if not isinstance(defaults, dict):
         problems.append("[options] must be a table")
-        options = {}
+        defaults = {}
+    options = ReportOptions()
+    try:
+        options = report_options(defaults)
+    except OptionError as e:
+        problems.append(str(e))
     sections = []
     for i, entry in enumerate(raw.get("sections", []), start=1):
         if not isinstance(entry, dict) or not isinstance(entry.get("id"), str):
             problems.append(f"[[sections]] entry {i} has no id")
             continue
-        if known_sections and entry["id"] not in known_sections:
+        sid = entry["id"]
+        if sid not in SECTION_OPTIONS:
             problems.append(
-                f"[[sections]] entry {i}: unknown section id {entry['id']!r}; known ids are "
-                f"{', '.join(known_sections)}"
+                f"[[sections]] entry {i}: unknown section id {sid!r}; known ids are "
+                f"{', '.join(SECTION_IDS)}"
             )
             continue
-        rest = {k: v for k, v in entry.items() if k not in ("id", "title")}
-        sections.append(SectionSpec(entry["id"], str(entry.get("title", "")), rest))
+        where = f"[[sections]] entry {i} (id = {sid!r})"
+        texts = {k: entry.get(k, "") for k in ("title", "intro", "template")}
+        bad = [k for k, v in texts.items() if not isinstance(v, str)]
+        if bad:
+            problems.append(f"{where}: {bad[0]} must be a text")
+            continue
+        own = {k: v for k, v in entry.items() if k not in _ENTRY_KEYS}
+        try:
+            section = section_options(sid, defaults, own, where)
+        except OptionError as e:
+            problems.append(str(e))
+            continue
+        sections.append(SectionSpec(sid, texts["title"], section, texts["intro"],
+                                    texts["template"]))
     if not sections and not problems:
         problems.append("the kind lists no [[sections]]")
     if problems:
@@ -159,6 +214,7 @@ def load_kind(kind: str | Path, *, known_sections: tuple[str, ...] = ()) -> Repo
         title=str(raw.get("title", "Report")),
         description=str(raw.get("description", "")),
         template=template,
-        options=dict(options),
+        options=options,
         sections=tuple(sections),
+        defaults=dict(defaults),
     )

@@ -19,9 +19,10 @@ from pathlib import Path
 import jinja2
 
 from hrcstats.errors import HrcStatsError
-from hrcstats.report.context import SECTION_IDS, ReportContext, build_context
+from hrcstats.report.context import build_context
 from hrcstats.report.formatting import FILTERS
 from hrcstats.report.kinds import ReportKind, SectionSpec, load_kind
+from hrcstats.report.views import ReportContext
 from hrcstats.resources import reports_dir
 from hrcstats.study import Study, load_study
 
@@ -60,9 +61,8 @@ def environment(kind_folder: Path | None = None) -> jinja2.Environment:
 
 def _template_chooser(kind: ReportKind) -> Callable[[SectionSpec], str]:
     def choose(spec: SectionSpec) -> str:
-        explicit = spec.options.get("template")
-        if isinstance(explicit, str):
-            return explicit
+        if spec.template:
+            return spec.template
         for name in (f"sections/{spec.id}.html.j2", f"_shared/sections/{spec.id}.html.j2"):
             if (kind.folder / name).is_file() or (reports_dir() / name).is_file():
                 return name
@@ -192,8 +192,7 @@ def build_report(
         compare = load_study(compare)
     target = Path(out_dir) if out_dir is not None else study.root / "report"
     _check_out_dir(target)  # before the work, so a wrong --out fails at once
-    report_kind = load_kind(Path(kind) if not isinstance(kind, str) else kind,
-                            known_sections=SECTION_IDS)
+    report_kind = load_kind(Path(kind) if not isinstance(kind, str) else kind)
     css_path = reports_dir() / "_shared" / "report.css"
     css = css_path.read_text(encoding="utf-8") if css_path.is_file() else ""
     context = build_context(study, report_kind, compare=compare, generated_at=generated_at,

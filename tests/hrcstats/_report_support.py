@@ -1,22 +1,13 @@
-"""Helpers for the report tests: a tiny synthetic study folder and stand-ins for the modules
-that other parts of hrcstats provide (``hrcstats.stats``; ``Study.scores``).
-
-The stand-ins compute with scipy, so tests of the report's *data preparation* can assert real
-values (for example the thesis's Table 6.3 from the real logs) independently of the statistics
-engine; the engine itself is tested in its own test files.
-"""
+"""Helpers for the report tests: a tiny synthetic study folder in the original game's ROS 1
+CSV layout, and questionnaire exports for it. The report tests run the real statistics engine
+(``hrcstats.stats``); there are no stand-ins."""
 
 from __future__ import annotations
 
-import sys
-import types
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
-from scipy import stats as sps
-
-from hrcstats.errors import DesignError
 
 GOAL = (-0.265, 0.251)
 HEADER_GAMES = ("Rewards,Episodes Duration in Seconds,Travelled Distance,"
@@ -76,131 +67,6 @@ def write_tiny_study(root: Path, *, per_group: int = 3, blocks: int = 3, seed: i
         lines.append(f'run = "games_info/run_{pid}"')
     (root / "study.toml").write_text("\n".join(lines) + "\n")
     return root
-
-
-# ---- a stand-in for hrcstats.stats -----------------------------------------------------------
-
-
-def _levels(data: pd.DataFrame, between: str) -> list[str]:
-    col = data[between]
-    if isinstance(col.dtype, pd.CategoricalDtype):
-        return [str(c) for c in col.cat.categories if (col == c).any()]
-    return sorted(col.astype(str).unique())
-
-
-def fake_mann_whitney(data: pd.DataFrame, dv: str, between: str, *, order=None,
-                      alternative: str = "two-sided") -> pd.DataFrame:
-    levels = list(order) if order else _levels(data, between)
-    x, y = (data.loc[data[between].astype(str) == g, dv].to_numpy(float) for g in levels)
-    res = sps.mannwhitneyu(x, y, alternative=alternative)
-    rbc = 2 * res.statistic / (len(x) * len(y)) - 1
-    return pd.DataFrame([{"source": between, "statistic": float(res.statistic),
-                          "p_value": float(res.pvalue), "effect_size": rbc,
-                          "effect_size_kind": "rank_biserial", "n": len(x) + len(y),
-                          "u_group": levels[0], "method": "auto"}])
-
-
-def fake_normality(data: pd.DataFrame, dv: str, by) -> pd.DataFrame:
-    rows = []
-    for key, part in data.groupby(list(by), observed=True):
-        v = part[dv].to_numpy(float)
-        w, p = sps.shapiro(v) if len(v) >= 3 and np.ptp(v) > 0 else (np.nan, np.nan)
-        rows.append({**dict(zip(by, key if isinstance(key, tuple) else (key,), strict=True)),
-                     "statistic": w, "p_value": p, "n": len(v)})
-    return pd.DataFrame(rows)
-
-
-class FakeAnovaResult:
-    def __init__(self, table: pd.DataFrame) -> None:
-        self.table = table
-
-    def to_frame(self) -> pd.DataFrame:
-        return self.table
-
-
-def _winsorize(x: np.ndarray, tr: float) -> np.ndarray:
-    n = len(x)
-    g = int(np.floor(tr * n))
-    srt = np.sort(x)
-    return np.clip(x, srt[g], srt[n - g - 1])
-
-
-def fake_robust_mixed_anova(data, dv, between, within, subject, tr=0.2):
-    """bwtrim (WRS2 1.1-7) for balanced designs, from ../shared/reference/bwtrim.md."""
-    groups = _levels(data, between)
-    blocks = sorted(data[within].unique())
-    J, K = len(groups), len(blocks)
-    means, vs, hs = [], [], []
-    for g in groups:
-        wide = data[data[between].astype(str) == g].pivot(index=subject, columns=within,
-                                                          values=dv)[blocks].to_numpy(float)
-        n = len(wide)
-        h = n - 2 * int(np.floor(tr * n))
-        means.extend(sps.trim_mean(wide[:, k], tr) for k in range(K))
-        w = np.column_stack([_winsorize(wide[:, k], tr) for k in range(K)])
-        vs.append((n - 1) * np.cov(w, rowvar=False, ddof=1) / (h * (h - 1)))
-        hs.append(h)
-    m = np.array(means)
-    V = np.zeros((J * K, J * K))
-    for j, v in enumerate(vs):
-        V[j * K:(j + 1) * K, j * K:(j + 1) * K] = v
-    h_tilde = [hs[0]] * J if J <= K else [hs[i // K] for i in range(J)]
-
-    def diff(q: int) -> np.ndarray:
-        d = np.zeros((q - 1, q))
-        for i in range(q - 1):
-            d[i, i], d[i, i + 1] = 1, -1
-        return d
-
-    rows = []
-    for source, C in (("group", np.kron(diff(J), np.ones((1, K)))),
-                      ("block", np.kron(np.ones((1, J)), diff(K))),
-                      ("group:block", np.kron(diff(J), diff(K)))):
-        k = C.shape[0]
-        cvc = C @ V @ C.T
-        if np.linalg.cond(cvc) > 1e12:
-            raise DesignError(
-                f"the trimmed covariance matrix is singular: {min(hs)} subjects per group remain "
-                f"after {tr:g} trimming, too few for {K} levels of {within!r}")
-        inv = np.linalg.inv(cvc)
-        Q = float(m @ C.T @ inv @ C @ m)
-        P = V @ C.T @ inv @ C
-        A = 0.0
-        for j in range(J):
-            E = np.zeros((J * K, J * K))
-            E[j * K:(j + 1) * K, j * K:(j + 1) * K] = np.eye(K)
-            M = P @ E
-            A += (np.trace(M @ M) + np.trace(M) ** 2) / (h_tilde[j] - 1)
-        A /= 2
-        c = k + 2 * A - 6 * A / (k + 2)
-        df2 = k * (k + 2) / (3 * A)
-        F = Q / c
-        rows.append({"source": source, "statistic": F, "df1": float(k), "df2": df2,
-                     "p_value": float(sps.f.sf(F, k, df2))})
-    return FakeAnovaResult(pd.DataFrame(rows))
-
-
-def install_fake_stats(monkeypatch) -> types.ModuleType:
-    module = types.ModuleType("hrcstats.stats")
-    module.mann_whitney = fake_mann_whitney
-    module.normality = fake_normality
-    module.robust_mixed_anova = fake_robust_mixed_anova
-    monkeypatch.setitem(sys.modules, "hrcstats.stats", module)
-    return module
-
-
-def use_stats(monkeypatch) -> types.ModuleType:
-    """The real ``hrcstats.stats`` when it is installed, else the scipy stand-ins."""
-    try:
-        import hrcstats.stats as real
-    except ImportError:
-        return install_fake_stats(monkeypatch)
-    return real
-
-
-def hide_module(monkeypatch, name: str) -> None:
-    """Make ``import name`` fail, as in an installation without that module."""
-    monkeypatch.setitem(sys.modules, name, None)
 
 
 # ---- questionnaire exports for the tiny study ------------------------------------------------

@@ -1,5 +1,7 @@
 """The HTML report (hrcstats.report) on a tiny synthetic study: sections, files, determinism,
-self-containment, atomic replacement, report kinds, the comparison and the command line."""
+self-containment, atomic replacement, report kinds, the comparison and the command line.
+
+Every report here runs the real statistics engine (hrcstats.stats), bootstrap tests included."""
 
 from __future__ import annotations
 
@@ -13,24 +15,12 @@ import pytest
 from typer.testing import CliRunner
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _report_support import (
-    fake_robust_mixed_anova,
-    hide_module,
-    use_stats,
-    write_tiny_study,
-    write_tiny_surveys,
-)
+from _report_support import write_tiny_study, write_tiny_surveys
 
 from hrcstats import load_study
 from hrcstats.cli import app
-from hrcstats.report import (
-    SECTION_IDS,
-    KindError,
-    ReportError,
-    available_kinds,
-    build_report,
-    load_kind,
-)
+from hrcstats.report import KindError, ReportError, available_kinds, build_report, load_kind
+from hrcstats.stats import robust_mixed_anova
 
 THESIS_SECTIONS = [s.id for s in load_kind("thesis").sections]
 
@@ -48,10 +38,8 @@ def tiny_other(tmp_path_factory) -> Path:
 
 @pytest.fixture(scope="module")
 def plain_report(tiny, tmp_path_factory) -> Path:
-    """The thesis report of the tiny study in an installation without hrcstats.stats."""
-    with pytest.MonkeyPatch.context() as mp:
-        hide_module(mp, "hrcstats.stats")
-        return build_report(tiny, out_dir=tmp_path_factory.mktemp("plain") / "r")
+    """The thesis report of the tiny study (2 + 2 participants, 4 blocks, no questionnaires)."""
+    return build_report(tiny, out_dir=tmp_path_factory.mktemp("plain") / "r")
 
 
 @pytest.fixture(scope="module")
@@ -61,9 +49,7 @@ def full_report(tmp_path_factory) -> tuple[Path, object]:
     root = write_tiny_study(tmp_path_factory.mktemp("full") / "study", per_group=3, blocks=4)
     write_tiny_surveys(root, blocks=4)
     study = load_study(root)
-    with pytest.MonkeyPatch.context() as mp:
-        use_stats(mp)
-        return build_report(study, out_dir=root / "report"), study
+    return build_report(study, out_dir=root / "report"), study
 
 
 def sections_of(html: str) -> list[str]:
@@ -79,7 +65,7 @@ def notes_of(html: str) -> dict[str, str]:
 def test_kinds_are_listed_and_valid():
     assert set(available_kinds()) >= {"thesis", "summary"}
     for name in available_kinds():
-        kind = load_kind(name, known_sections=SECTION_IDS)
+        kind = load_kind(name)
         assert kind.sections and kind.template
 
 
@@ -90,25 +76,24 @@ def test_thesis_kind_lists_every_section_of_the_issue():
         "judgement_of_control", "collaboration"}
 
 
-def test_report_of_a_study_without_stats_or_questionnaires(plain_report):
+def test_report_of_a_study_without_questionnaires(plain_report):
     html = plain_report.read_text(encoding="utf-8")
     tmp_path = plain_report.parent.parent
     assert sections_of(html) == THESIS_SECTIONS
     notes = notes_of(html)
-    # sections whose data or module are absent show one line instead of failing
-    assert set(notes) == {"personality", "attitudes", "normality", "mann_whitney",
-                          "robust_anova", "mixed_model", "judgement_of_control", "collaboration",
-                          "data_notes"}
-    assert "hrcstats.stats.mann_whitney" in notes["mann_whitney"]
+    # sections whose data are absent, or whose test the design cannot take, show one line
+    assert set(notes) == {"personality", "attitudes", "normality", "judgement_of_control",
+                          "collaboration", "data_notes"}
     assert "no ipip50 scores" in notes["personality"]
-    assert notes_of(html).keys().isdisjoint({"learning_curves", "distance", "heatmaps"})
+    # 2 participants per group: Shapiro-Wilk needs 3 (the engine's DesignError, shown)
+    assert "at least 3 values per cell" in notes["normality"]
     figures = sorted(p.name for p in (tmp_path / "r" / "figures").iterdir())
     assert "heatmaps.svg" in figures and "heatmaps.png" in figures
     assert "learning_mean_score.svg" in figures and "participants_wins.png" in figures
     tables = {p.stem for p in (tmp_path / "r" / "tables").iterdir()}
     assert {"participants", "interaction_time", "learning_curves", "blocks", "distance",
-            "heatmap_goal_band"} <= tables
-    assert not (tmp_path / "r" / "tables" / "mann_whitney.csv").exists()
+            "heatmap_goal_band", "mann_whitney", "robust_anova_bootstrap"} <= tables
+    assert "robust_anova" not in tables  # singular: the bootstrap tests instead
 
 
 def test_default_output_folder_is_study_report(tmp_path):
@@ -117,13 +102,14 @@ def test_default_output_folder_is_study_report(tmp_path):
     assert index == study.resolve() / "report" / "index.html"
 
 
-def test_rerun_is_byte_identical(tiny, plain_report, tmp_path, monkeypatch):
-    hide_module(monkeypatch, "hrcstats.stats")
+def test_rerun_is_byte_identical(tiny, plain_report, tmp_path):
+    # the real engine, the seeded bootstrap tests of the singular robust ANOVA included
     a = plain_report.parent
     b = build_report(tiny, out_dir=tmp_path / "b").parent
     files_a = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
     files_b = sorted(p.relative_to(b) for p in b.rglob("*") if p.is_file())
     assert files_a == files_b
+    assert Path("tables/robust_anova_bootstrap.csv") in files_a
     for rel in files_a:
         assert (a / rel).read_bytes() == (b / rel).read_bytes(), rel
 
@@ -230,8 +216,7 @@ def test_statistics_sections_with_the_stats_module(full_report):
     assert (out / "tables" / "robust_anova.csv").exists()
 
 
-def test_singular_design_says_why_and_what_would_work(tiny, tmp_path, monkeypatch):
-    use_stats(monkeypatch)
+def test_singular_design_says_why_and_what_would_work(tiny, tmp_path):
     out = tmp_path / "r"
     html = build_report(tiny, out_dir=out, kind="summary").read_text()
     # 2 participants per group, 4 blocks: the Johansen test is singular; the report says why
@@ -241,22 +226,25 @@ def test_singular_design_says_why_and_what_would_work(tiny, tmp_path, monkeypatc
     assert re.search(r"what (to try|would work)", section, flags=re.I)
     assert "fewer within" in section
     assert not (out / "tables" / "robust_anova.csv").exists()
-    if "Bootstrap tests instead" in section:  # the engine has the bootstrap companions
-        boot = pd.read_csv(out / "tables" / "robust_anova_bootstrap.csv")
-        assert list(boot["test"]) == ["sppba", "sppbb", "sppbi"]
-        assert boot["p_value"].between(0, 1).all()
+    assert "Bootstrap tests instead (sppba, sppbb, sppbi; 500 resamples, seed 2024)" in section
+    boot = pd.read_csv(out / "tables" / "robust_anova_bootstrap.csv")
+    assert list(boot["test"]) == ["sppba", "sppbb", "sppbi"]
+    assert boot["p_value"].between(0, 1).all()
+    assert (boot["nboot"] == 500).all()
 
 
-def test_robust_anova_table_when_the_design_allows_it(tmp_path, monkeypatch):
-    use_stats(monkeypatch)
+def test_robust_anova_table_when_the_design_allows_it(tmp_path):
+    # the section's table is the library's robust_mixed_anova (checked against WRS2 in
+    # tests/hrcstats/stats/) on the report's block table, with the kind's tr = 0.2
     study = write_tiny_study(tmp_path / "s", per_group=8, blocks=2, reference=False)
     out = tmp_path / "r"
     html = build_report(study, out_dir=out, kind="summary").read_text()
     table = pd.read_csv(out / "tables" / "robust_anova.csv")
     assert list(table["source"]) == ["group", "block", "group:block"]
     blocks = pd.read_csv(out / "tables" / "blocks.csv")
-    want = fake_robust_mixed_anova(blocks, "mean_normalized_distance", "group", "block",
-                                   "participant").table
+    want = robust_mixed_anova(blocks[blocks["phase"] == "test"], dv="mean_normalized_distance",
+                              between="group", within="block", subject="participant",
+                              tr=0.2).table
     np.testing.assert_allclose(table["statistic"], want["statistic"], rtol=1e-6)  # CSV: 10 digits
     row = want.iloc[0]
     assert (f"Group: <i>F</i>(1, {row['df2']:.2f}) = {row['statistic']:.2f}, <i>p</i> ") in html
@@ -293,8 +281,7 @@ def test_questionnaire_sections_with_scores(full_report):
     assert sorted(joc["block"].unique()) == [1, 2, 3, 4]
 
 
-def test_compare_puts_two_studies_side_by_side(tiny, tiny_other, tmp_path, monkeypatch):
-    use_stats(monkeypatch)
+def test_compare_puts_two_studies_side_by_side(tiny, tiny_other, tmp_path):
     out = tmp_path / "r"
     html = build_report(tiny, out_dir=out, compare=tiny_other, kind="summary").read_text()
     assert sections_of(html)[-1] == "comparison"

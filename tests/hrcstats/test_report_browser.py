@@ -19,7 +19,7 @@ import pytest
 from PIL import Image
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _report_support import use_stats, write_tiny_study, write_tiny_surveys
+from _report_support import write_tiny_study, write_tiny_surveys
 
 from hrcstats import load_study
 from hrcstats.report import build_report, load_kind
@@ -48,9 +48,7 @@ def report(tmp_path_factory) -> Path:
     folder = write_tiny_study(root / "study", per_group=3, blocks=4)
     write_tiny_surveys(folder, blocks=4)
     study = load_study(folder)
-    with pytest.MonkeyPatch.context() as mp:
-        use_stats(mp)
-        return build_report(study, out_dir=root / "report")
+    return build_report(study, out_dir=root / "report")
 
 
 def test_every_section_is_in_the_rendered_dom(report):

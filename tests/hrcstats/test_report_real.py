@@ -13,7 +13,6 @@ import pandas as pd
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _report_support import use_stats
 from conftest import write_real_study_toml
 
 from hrcstats.report import build_report
@@ -27,9 +26,7 @@ EXPERT_RUN = "games_info/70K_every10_uniform_200ms_expert0.98we_LfD_TL_1"
 def real_report(shared_data, tmp_path_factory) -> Path:
     study = write_real_study_toml(tmp_path_factory.mktemp("main"), "main", shared_data,
                                   reference={"expert": EXPERT_RUN})
-    with pytest.MonkeyPatch.context() as mp:
-        use_stats(mp)  # the real engine, else scipy stand-ins (the data preparation is checked)
-        return build_report(study, out_dir=study / "report")
+    return build_report(study, out_dir=study / "report")
 
 
 def test_table_6_3_mann_whitney(real_report):

@@ -1,0 +1,392 @@
+"""The options of a report kind: one frozen dataclass per section, checked when the kind is read.
+
+A key of ``[options]`` in ``report.toml`` is either a report-wide option (:class:`ReportOptions`)
+or a default for every section that has an option of that name; a key of a ``[[sections]]``
+entry must be an option of that section. An unknown key, or a value of the wrong type, is an
+error that names the kind file, the section and the key (:func:`section_options` and
+:func:`report_options` raise :class:`OptionError`; :mod:`hrcstats.report.kinds` turns it into
+a :class:`~hrcstats.report.kinds.KindError`).
+
+Every field's docstring is what ``reports/README.md`` documents for it.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import types
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Any, Literal, Union, get_args, get_origin
+
+from hrcstats.measures import DistanceNormalization
+
+__all__ = [
+    "SECTION_OPTIONS",
+    "AttitudesOptions",
+    "CollaborationOptions",
+    "ComparisonOptions",
+    "DataNotesOptions",
+    "DistanceOptions",
+    "HeatmapsOptions",
+    "InteractionTimeOptions",
+    "JudgementOfControlOptions",
+    "LearningCurvesOptions",
+    "MannWhitneyOptions",
+    "MixedModelOptions",
+    "NormalityOptions",
+    "OptionError",
+    "OverviewOptions",
+    "ParticipantsOptions",
+    "PersonalityOptions",
+    "ReportOptions",
+    "RobustAnovaOptions",
+    "SdKind",
+    "known_option_names",
+    "report_options",
+    "section_options",
+]
+
+SdKind = Literal["sample", "population"]
+"""``"sample"`` (divisor n - 1) or ``"population"`` (divisor n, as the thesis printed it)."""
+
+
+class OptionError(ValueError):
+    """An option of a report kind is unknown or has a value of the wrong type."""
+
+
+@dataclass(frozen=True, slots=True)
+class ReportOptions:
+    """Report-wide options (``[options]`` of ``report.toml``)."""
+
+    distance_normalization: DistanceNormalization | None = None
+    """How a game's travelled distance is normalised; None: the study's own
+    (``[design] normalize_distance_by``)."""
+
+
+@dataclass(frozen=True, slots=True)
+class _Dispersion:
+    sd: SdKind = "sample"
+    """Which standard deviation the tables print."""
+
+    @property
+    def ddof(self) -> int:
+        return 0 if self.sd == "population" else 1
+
+
+@dataclass(frozen=True, slots=True)
+class _RobustTest:
+    tr: float = 0.2
+    """Trimming proportion of the robust mixed ANOVA."""
+    nboot: int = 500
+    """Bootstrap resamples of the tests run when the robust ANOVA is singular."""
+    seed: int = 2024
+    """Seed of those bootstrap tests."""
+
+
+@dataclass(frozen=True, slots=True)
+class OverviewOptions:
+    """``overview``: no options."""
+
+
+@dataclass(frozen=True, slots=True)
+class ParticipantsOptions:
+    """``participants``."""
+
+    demographics_items: tuple[str, ...] = ()
+    """Item ids of the demographics table, in order (default: every answered item)."""
+
+
+@dataclass(frozen=True, slots=True)
+class _Questionnaire(_Dispersion):
+    reliability: bool = True
+    """Show the reliability of each subscale (from the scoring)."""
+
+
+@dataclass(frozen=True, slots=True)
+class PersonalityOptions(_Questionnaire):
+    """``personality``: Big Five (IPIP-50) and PVQ-21 profiles."""
+
+    ipip50_subscales: tuple[str, ...] = ()
+    """IPIP-50 subscales to show (default: every scored one)."""
+    pvq21_subscales: tuple[str, ...] = ()
+    """PVQ-21 scores to show (default: every scored one)."""
+    per_group_figures: bool = True
+    """One profile figure per group (the thesis's Figures 6.1-6.4); false: one per
+    instrument with the groups side by side."""
+
+
+@dataclass(frozen=True, slots=True)
+class AttitudesOptions(_Questionnaire):
+    """``attitudes``: the GAAIS subscales."""
+
+    gaais_subscales: tuple[str, ...] = ()
+    """GAAIS subscales to show (default: every scored one)."""
+
+
+@dataclass(frozen=True, slots=True)
+class CollaborationOptions(_Questionnaire):
+    """``collaboration``: the subscales of the questionnaire after the game."""
+
+    instrument: str = "hrc_questionnaire2"
+    """The instrument id."""
+    subscales: tuple[str, ...] = ()
+    """Subscales to show (default: every scored one)."""
+
+
+@dataclass(frozen=True, slots=True)
+class InteractionTimeOptions:
+    """``interaction_time``: no options (the table shows both SDs)."""
+
+
+@dataclass(frozen=True, slots=True)
+class LearningCurvesOptions(_Dispersion):
+    """``learning_curves``."""
+
+    individual: bool = True
+    """Draw the per-participant curves too (thesis Figure 6.13)."""
+    individual_dvs: tuple[str, ...] = ("mean_score", "wins")
+    """Block measures of the per-participant curves."""
+
+
+@dataclass(frozen=True, slots=True)
+class DistanceOptions(_Dispersion):
+    """``distance``."""
+
+
+@dataclass(frozen=True, slots=True)
+class HeatmapsOptions:
+    """``heatmaps``."""
+
+    blocks: tuple[str | int, ...] = ("first", "middle", "last")
+    """Blocks to show: ``"first"`` (or ``"baseline"``), ``"middle"``, ``"last"`` or numbers."""
+    participants: Mapping[str, str] = dataclasses.field(
+        default_factory=lambda: types.MappingProxyType({}))
+    """``{group: participant id}`` shown per group (default: the group's median scorer in the
+    last block)."""
+    pooled: bool = True
+    """Add one pooled heatmap per group."""
+    cell_m: float = 0.01
+    """Cell size in metres."""
+    goal: tuple[float, float] | None = None
+    """``[x, y]`` of the goal in metres, ringed on the heatmaps; also gives the table of steps
+    at the goal's height (none: no ring and no table)."""
+
+
+@dataclass(frozen=True, slots=True)
+class NormalityOptions:
+    """``normality``: no options."""
+
+
+@dataclass(frozen=True, slots=True)
+class MannWhitneyOptions:
+    """``mann_whitney``."""
+
+    group_order: tuple[str, ...] = ()
+    """The two groups in the order of the tests: U is the first group's. Default (or when the
+    study lacks them): the study's groups with the design's first group last."""
+
+
+@dataclass(frozen=True, slots=True)
+class RobustAnovaOptions(_RobustTest):
+    """``robust_anova``."""
+
+
+@dataclass(frozen=True, slots=True)
+class MixedModelOptions:
+    """``mixed_model``: no options."""
+
+
+@dataclass(frozen=True, slots=True)
+class JudgementOfControlOptions(_RobustTest):
+    """``judgement_of_control``."""
+
+    instrument: str = "joc"
+    """The instrument id of the ratings after each block."""
+
+
+@dataclass(frozen=True, slots=True)
+class ComparisonOptions(_RobustTest):
+    """``comparison``."""
+
+    group_order: tuple[str, ...] = ()
+    """As the option of ``mann_whitney``."""
+
+
+@dataclass(frozen=True, slots=True)
+class DataNotesOptions:
+    """``data_notes``."""
+
+    max_notes: int = 200
+    """How many notes the page lists (all are in ``tables/data_notes.csv``)."""
+
+
+SECTION_OPTIONS: dict[str, type] = {
+    "overview": OverviewOptions,
+    "participants": ParticipantsOptions,
+    "personality": PersonalityOptions,
+    "attitudes": AttitudesOptions,
+    "interaction_time": InteractionTimeOptions,
+    "learning_curves": LearningCurvesOptions,
+    "distance": DistanceOptions,
+    "heatmaps": HeatmapsOptions,
+    "normality": NormalityOptions,
+    "mann_whitney": MannWhitneyOptions,
+    "robust_anova": RobustAnovaOptions,
+    "mixed_model": MixedModelOptions,
+    "judgement_of_control": JudgementOfControlOptions,
+    "collaboration": CollaborationOptions,
+    "comparison": ComparisonOptions,
+    "data_notes": DataNotesOptions,
+}
+"""Section id -> its options class, in the order ``reports/README.md`` lists the sections."""
+
+
+def _fields(cls: type) -> dict[str, Any]:
+    hints = typing.get_type_hints(cls)
+    return {f.name: hints[f.name] for f in dataclasses.fields(cls)}
+
+
+def known_option_names() -> frozenset[str]:
+    """Every key ``[options]`` may hold: the report-wide ones and every section's."""
+    names = set(_fields(ReportOptions))
+    for cls in SECTION_OPTIONS.values():
+        names |= set(_fields(cls))
+    return frozenset(names)
+
+
+def _describe(hint: Any) -> str:
+    origin = get_origin(hint)
+    if origin is Literal:
+        return " or ".join(repr(a) for a in get_args(hint))
+    if origin in (Union, types.UnionType):
+        return " or ".join(_describe(a) for a in get_args(hint))
+    if hint is type(None):
+        return "absent"
+    if origin is tuple:
+        args = get_args(hint)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return f"a list of {_describe(args[0])}"
+        return f"a list of {len(args)} ({', '.join(_describe(a) for a in args)})"
+    if origin is Mapping or hint is dict:
+        return "a table of text values"
+    return {bool: "true or false", int: "a whole number", float: "a number",
+            str: "a text"}.get(hint, str(hint))
+
+
+class _Mismatch(Exception):
+    pass
+
+
+def _convert(value: Any, hint: Any) -> Any:
+    """``value`` (as TOML gives it) as a value of type ``hint``; :class:`_Mismatch` if not."""
+    origin = get_origin(hint)
+    if origin is Literal:
+        if value in get_args(hint) and isinstance(value, str):
+            return value
+        raise _Mismatch
+    if origin in (Union, types.UnionType):
+        for arg in get_args(hint):
+            if arg is type(None):
+                continue
+            try:
+                return _convert(value, arg)
+            except _Mismatch:
+                pass
+        raise _Mismatch
+    if origin is tuple:
+        if not isinstance(value, list):
+            raise _Mismatch
+        args = get_args(hint)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_convert(v, args[0]) for v in value)
+        if len(value) != len(args):
+            raise _Mismatch
+        return tuple(_convert(v, a) for v, a in zip(value, args, strict=True))
+    if origin is Mapping:
+        if not isinstance(value, dict) or not all(isinstance(v, str) for v in value.values()):
+            raise _Mismatch
+        return types.MappingProxyType(dict(value))
+    if hint is bool:
+        if isinstance(value, bool):
+            return value
+        raise _Mismatch
+    if hint is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        raise _Mismatch
+    if hint is float:
+        if isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value):
+            return float(value)
+        raise _Mismatch
+    if hint is str:
+        if isinstance(value, str):
+            return value
+        raise _Mismatch
+    raise _Mismatch  # pragma: no cover - every field type is handled above
+
+
+def _build(cls: type, values: Mapping[str, Any], where: str) -> Any:
+    fields = _fields(cls)
+    kwargs = {}
+    for key, value in values.items():
+        try:
+            kwargs[key] = _convert(value, fields[key])
+        except _Mismatch:
+            raise OptionError(f"{where}: {key} = {value!r} is not {_describe(fields[key])}"
+                              ) from None
+    return cls(**kwargs)
+
+
+def report_options(raw: Mapping[str, Any]) -> ReportOptions:
+    """The report-wide options of ``[options]``, checked.
+
+    Raises
+    ------
+    OptionError
+        A key of ``[options]`` is no option of the report or of any section, or a report-wide
+        value has the wrong type.
+    """
+    known = known_option_names()
+    unknown = sorted(set(raw) - known)
+    if unknown:
+        raise OptionError(f"[options]: unknown key {unknown[0]!r}; the known keys are "
+                          f"{', '.join(sorted(known))}")
+    own = set(_fields(ReportOptions))
+    return _build(ReportOptions, {k: v for k, v in raw.items() if k in own}, "[options]")
+
+
+def section_options(section: str, defaults: Mapping[str, Any], own: Mapping[str, Any],
+                    where: str) -> Any:
+    """The options of one section: its own keys on top of the matching ``[options]`` keys.
+
+    Parameters
+    ----------
+    section
+        The section id (a key of :data:`SECTION_OPTIONS`).
+    defaults
+        ``[options]`` of the kind; only the keys the section has are taken.
+    own
+        The section entry's option keys (without ``id``, ``title``, ``intro``, ``template``).
+    where
+        How the error names the entry (``"[[sections]] entry 3 (heatmaps)"``).
+
+    Raises
+    ------
+    OptionError
+        An own key is no option of the section, or a value has the wrong type.
+    """
+    cls = SECTION_OPTIONS[section]
+    fields = _fields(cls)
+    unknown = sorted(set(own) - set(fields))
+    if unknown:
+        names = ", ".join(sorted(fields)) or "none"
+        raise OptionError(f"{where}: unknown option {unknown[0]!r} (the options of {section} "
+                          f"are: {names}; every section also takes title, intro and template)")
+    inherited = {k: v for k, v in defaults.items() if k in fields}
+    try:
+        _build(cls, inherited, "[options]")
+    except OptionError as e:
+        raise OptionError(f"{e} (as an option of {section})") from None
+    return _build(cls, {**inherited, **own}, where)
