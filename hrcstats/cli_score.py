@@ -44,7 +44,8 @@ def score(
     dialect: Annotated[str, typer.Option(
         "--dialect", "--format",
         help="Export dialect: auto, google-forms, qualtrics, qualtrics-legacy, limesurvey, "
-             "sosci, redcap, wide, long.")] = "auto",
+             "sosci, redcap, wide, long, or one added with "
+             "hrcstats.sources.surveys.register_dialect.")] = "auto",
     encoding: Annotated[str | None, typer.Option(
         help="Force the text encoding (default: detect UTF-8, UTF-16, cp1253).")] = None,
     delimiter: Annotated[str | None, typer.Option(
@@ -87,7 +88,7 @@ def score(
     try:
         result = score_survey(
             file, tuple(instrument or ()), form=form,
-            dialect=dialect, encoding=encoding,  # type: ignore[arg-type]
+            dialect=dialect, encoding=encoding,
             delimiter=delimiter, sheet=sheet, participant_column=participant_column,
             occasion=occasion, occasion_column=occasion_column,
             columns=_pairs(map_column, "--map", "="), coding=_pairs(coding, "--coding", "="),

@@ -212,3 +212,58 @@ def test_extending_a_built_in_instrument_adds_texts(tmp_path):
     user.write_text('extends = "gaais"\n[[items]]\nid = "gaais01"\nkey = -1\n', encoding="utf-8")
     with pytest.raises(DataError, match="changes 'key'"):
         load_instrument(user)
+
+
+_VALID_HEAD = """format = "hrcstats-instrument/1"
+id = "mine"
+title = "Mine"
+citation = "x"
+license = "x"
+item_text = "omitted"
+sources = ["x"]
+"""
+_VALID_BODY = """[scale]
+min = 1
+max = 5
+[[items]]
+id = "a"
+key = 1
+[[items]]
+id = "b"
+key = -1
+[[subscales]]
+id = "s"
+items = ["a", "b"]
+"""
+
+
+@pytest.mark.parametrize(("change", "message"), [
+    ('languages = 5\n', "languages must be a list of strings"),
+    ('notes = "one note"\n', "notes must be a list of strings"),
+    ('items = 3\n', "items must be a list of tables, got 3"),
+    ('subscales = 0\n', "subscales must be a list of tables, got 0"),
+    ('published = true\n', "[[published]] must be a list of tables, got True"),
+])
+def test_a_field_of_the_wrong_type_is_a_problem_not_a_traceback(tmp_path, change, message):
+    # issue 14: these raised TypeError (iterating a number) or were taken silently
+    path = tmp_path / "mine.toml"
+    body = _VALID_BODY
+    if change.startswith(("items", "subscales")):  # replace the tables by the bad value
+        body = "[scale]\nmin = 1\nmax = 5\n"
+    path.write_text(_VALID_HEAD + change + body, encoding="utf-8")
+    problems = validate_instrument_file(path)
+    assert message in problems, problems
+    with pytest.raises(DataError, match="not a valid instrument definition"):
+        load_instrument(path)
+    path.write_text(_VALID_HEAD + _VALID_BODY, encoding="utf-8")
+    assert validate_instrument_file(path) == []
+
+
+def test_anchors_and_categories_of_the_wrong_type(tmp_path):
+    path = tmp_path / "mine.toml"
+    path.write_text(_VALID_HEAD + '[scale]\nmin = 1\nmax = 5\nanchors = "1 = no"\n'
+                    '[[items]]\nid = "a"\nkey = 0\ntype = "categorical"\ncategories = 1.5\n',
+                    encoding="utf-8")
+    problems = validate_instrument_file(path)
+    assert "[scale] anchors must be a list of tables, got '1 = no'" in problems
+    assert "item 'a': categories must be a list of tables, got 1.5" in problems
