@@ -35,9 +35,10 @@ __all__ = [
 BackendName = Literal["mujoco", "kinematic"]
 Transfer = Literal["none", "lfd", "ppr", "amac"]
 
-CHECKPOINT_FORMAT = 5
+CHECKPOINT_FORMAT = 6
 """Version of the checkpoint and cache contents; raised whenever they change, so that an old
-checkpoint is refused with an explanation instead of failing half-way through a restore."""
+checkpoint is refused with an explanation instead of failing half-way through a restore.
+6: checkpoints are ``.npz`` arrays plus JSON (:mod:`simstudy.checkpoint`), no longer pickles."""
 
 
 @dataclass(frozen=True)

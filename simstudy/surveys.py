@@ -38,18 +38,25 @@ import csv
 import io
 import re
 import zipfile
+from dataclasses import dataclass
 from datetime import datetime, timedelta
-from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from hrcstats.instruments import Form, Instrument, load_form, load_instrument
+from hrcstats.manifest import Survey
+from simstudy.records import StudyRecords
 
-if TYPE_CHECKING:
-    from simstudy.protocol import StudyRecords
+__all__ = ["SurveyExport", "survey_exports"]
 
-__all__ = ["write_surveys"]
+
+@dataclass(frozen=True, slots=True)
+class SurveyExport:
+    """One questionnaire export: its ``[[surveys]]`` entry (``survey.file`` is where it goes in
+    the study folder) and the file's bytes."""
+
+    survey: Survey
+    data: bytes
 
 _SHEET = "Απαντήσεις φόρμας 1"
 _FIRST_SESSION = datetime(2024, 1, 8, 10, 0, 0)
@@ -118,13 +125,13 @@ def _demographics(inst: Instrument, traits: dict[str, float], rng: np.random.Gen
     return {item: age if item == "dem_age" else cats[item][codes[item]] for item in _DEMOGRAPHICS}
 
 
-def _write_csv(path: Path, header: list[str], rows: list[list[object]]) -> None:
+def _csv_bytes(header: list[str], rows: list[list[object]]) -> bytes:
     """UTF-8 CSV with CRLF line ends (as Google Forms downloads), the same bytes on every OS."""
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\r\n")
     w.writerow(header)
     w.writerows(rows)
-    path.write_bytes(buf.getvalue().encode("utf-8"))
+    return buf.getvalue().encode("utf-8")
 
 
 def _forms_stamp(t: datetime) -> str:
@@ -141,8 +148,8 @@ def _forms_stamp(t: datetime) -> str:
     return f"{t:%Y/%m/%d} {hour}:{t:%M:%S} {'am' if t.hour < 12 else 'pm'} {zone}"
 
 
-def _write_xlsx(path: Path, sheet: str, header: list[str], rows: list[list[object]],
-                when: datetime) -> None:
+def _xlsx_bytes(sheet: str, header: list[str], rows: list[list[object]],
+                when: datetime) -> bytes:
     """A one-sheet workbook like a Google Sheets download, byte-identical for the same input.
 
     openpyxl stamps the document's modification time and every zip entry with the time of
@@ -179,7 +186,7 @@ def _write_xlsx(path: Path, sheet: str, header: list[str], rows: list[list[objec
             entry.create_system = 3  # the same header bytes on every OS
             entry.external_attr = 0o600 << 16
             dst.writestr(entry, data)
-    path.write_bytes(out.getvalue())
+    return out.getvalue()
 
 
 def _form(form_id: str) -> tuple[Form, dict[str, Instrument]]:
@@ -187,12 +194,11 @@ def _form(form_id: str) -> tuple[Form, dict[str, Instrument]]:
     return form, {inst.id: inst for inst in map(load_instrument, form.instruments)}
 
 
-def write_surveys(folder: Path, records: StudyRecords, seed: int) -> list[str]:
-    """Write the three survey exports into ``folder/surveys``; return the study.toml lines."""
+def survey_exports(records: StudyRecords, seed: int) -> list[SurveyExport]:
+    """The three survey exports of the simulated participants, answered as the module says."""
     rng = np.random.default_rng([seed, 20_240_101])
     ai_rng = np.random.default_rng([seed, 20_240_102])  # its own stream: see the module doc
     n = len(records.ids)
-    (folder / "surveys").mkdir(exist_ok=True)
     # one session per participant: two a day, at 10:00 and 14:30
     sessions = [_FIRST_SESSION + timedelta(days=i // 2, hours=4.5 * (i % 2)) for i in range(n)]
     traits = [p.traits for p in records.profiles]
@@ -231,8 +237,8 @@ def write_surveys(folder: Path, records: StudyRecords, seed: int) -> list[str]:
         cells.update({f"gaais:{k}": gaais.scale.anchor_label(v, "el")
                       for k, v in gaais_a.items()})
         rows1.append([cells[c] for c in q1_form.columns])
-    _write_xlsx(folder / "surveys" / "questionnaire1.xlsx", _SHEET,
-                list(q1_form.header_row(q1_insts)), rows1, when=sessions[-1] + timedelta(days=1))
+    q1 = _xlsx_bytes(_SHEET, list(q1_form.header_row(q1_insts)), rows1,
+                     when=sessions[-1] + timedelta(days=1))
 
     # Judgement of control after each test block: one form response per block ------------------
     labels = sorted({g["block"] for g in records.games[0] if g["phase"] == "test"})
@@ -251,8 +257,7 @@ def write_surveys(folder: Path, records: StudyRecords, seed: int) -> list[str]:
             cells = {"timestamp": stamp, "participant": records.ids[i],
                      "occasion": block_label[b], "joc:joc": rating}
             rows_joc.append([cells[c] for c in joc_form.columns])
-    _write_csv(folder / "surveys" / "joc.csv", list(joc_form.header_row(_form("thesis-joc")[1])),
-               rows_joc)
+    joc_data = _csv_bytes(list(joc_form.header_row(_form("thesis-joc")[1])), rows_joc)
 
     # Questionnaire 2 at the end -----------------------------------------------------------
     rows2: list[list[object]] = []
@@ -274,11 +279,7 @@ def write_surveys(folder: Path, records: StudyRecords, seed: int) -> list[str]:
                       q2.scale.anchor_label(q2_a[item.id], "el") if item.type == "likert"
                       else extras[item.id] for item in q2.items})
         rows2.append([cells[c] for c in q2_form.columns])
-    _write_csv(folder / "surveys" / "questionnaire2.csv", list(q2_form.header_row(q2_insts)),
-               rows2)
-
-    return [
-        "", "[[surveys]]", 'file = "surveys/questionnaire1.xlsx"', f'form = "{q1_form.id}"',
-        "", "[[surveys]]", 'file = "surveys/joc.csv"', f'form = "{joc_form.id}"',
-        "", "[[surveys]]", 'file = "surveys/questionnaire2.csv"', f'form = "{q2_form.id}"',
-    ]
+    q2_data = _csv_bytes(list(q2_form.header_row(q2_insts)), rows2)
+    return [SurveyExport(Survey("surveys/questionnaire1.xlsx", {"form": q1_form.id}), q1),
+            SurveyExport(Survey("surveys/joc.csv", {"form": joc_form.id}), joc_data),
+            SurveyExport(Survey("surveys/questionnaire2.csv", {"form": q2_form.id}), q2_data)]

@@ -1,6 +1,6 @@
 """The expert's knowledge and how it reaches new agents: the expert's session, its
 demonstrations, the initialised agents, LfD pre-training (PPR acts in
-:meth:`simstudy.protocol.Session.play`, the demonstration share in
+:meth:`simstudy.session.Session.play`, the demonstration share in
 :meth:`simstudy.sac.DiscreteSAC.train`).
 
 * **The expert's session.** A simulated expert (:data:`simstudy.humans.EXPERT` unless the preset
@@ -35,18 +35,19 @@ import shutil
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
+from simstudy import __version__
 from simstudy.config import CHECKPOINT_FORMAT, Condition, StudyConfig
 from simstudy.errors import SimStudyError
 from simstudy.game import TeamGame
 from simstudy.humans import ControllerParams, HumanProfile
 from simstudy.policy import Policy, save_npz
-
-if TYPE_CHECKING:
-    from simstudy.protocol import StudyRecords
+from simstudy.records import StudyRecords
+from simstudy.sac import DiscreteSAC, DQfDLosses
+from simstudy.session import Session, familiarisation_game, make_backend, stages
 
 __all__ = ["TransferKit", "prepare_transfer", "select_demonstrations"]
 
@@ -88,9 +89,9 @@ class TransferKit:
     pretrained: dict[str, dict[str, np.ndarray]] | None = None
     pretraining: dict[str, dict[str, float]] | None = None
 
-    def equip(self, session: Any) -> None:
-        """Start the agents of ``session`` (a :class:`~simstudy.protocol.Session`) as their
-        conditions say, and give the LfD agents the demonstrations."""
+    def equip(self, session: Session) -> None:
+        """Start the agents of ``session`` as their conditions say, and give the LfD and AMAC
+        agents the demonstrations."""
         for i, cond in enumerate(session.conditions):
             if cond.transfer == "lfd":
                 assert self.pretrained is not None and self.demonstrations is not None
@@ -101,6 +102,13 @@ class TransferKit:
             if cond.transfer in ("lfd", "amac"):
                 assert self.demonstrations is not None
                 session.agent.add_demonstrations(i, self.demonstrations)
+
+    def ranking_csv(self) -> bytes:
+        """The initialised agents' ranking as CSV (``agent,mean_score,wins,rank,chosen``)."""
+        lines = ["agent,mean_score,wins,rank,chosen"]
+        lines += [f"{r['agent']},{r['mean_score']!r},{r['wins']},{r['rank']},"
+                  f"{str(r['chosen']).lower()}" for r in self.ranking or ()]
+        return ("\n".join(lines) + "\n").encode()
 
 
 def select_demonstrations(games: list[dict[str, Any]], steps: list[np.ndarray],
@@ -144,14 +152,13 @@ def _team_config(cfg: StudyConfig, n: int, name: str) -> StudyConfig:
                    initialised_agents=0, participant_profile="expert")
 
 
-def _expert_session(cfg: StudyConfig, seed: int, progress: Callable[[str, int, int], None] | None):
-    from simstudy.protocol import Session, _make_backend, familiarisation_game, stages
-
+def _expert_session(cfg: StudyConfig, seed: int, progress: Callable[[str, int, int], None] | None,
+                    ) -> tuple[StudyRecords, Policy]:
     assert cfg.expert is not None
     ecfg = _team_config(cfg, 1, "expert")
     session = Session(ecfg, np.random.SeedSequence([seed, _EXPERT_STREAM]),
                       profiles=[cfg.expert.profile], ids=["expert"])
-    backend = _make_backend(ecfg, 1)
+    backend = make_backend(ecfg, 1)
     game = TeamGame(1, backend, ecfg.game)
     fam = familiarisation_game(ecfg, 1, backend)
     todo = stages(ecfg)
@@ -164,14 +171,13 @@ def _expert_session(cfg: StudyConfig, seed: int, progress: Callable[[str, int, i
     return session.records, policy
 
 
-def _initialised_agents(cfg: StudyConfig, seed: int, profile: HumanProfile):
-    from simstudy.protocol import Session, _make_backend
-
+def _initialised_agents(cfg: StudyConfig, seed: int, profile: HumanProfile,
+                        ) -> tuple[list[dict[str, Any]], dict[str, np.ndarray]]:
     k = cfg.initialised_agents
     icfg = _team_config(cfg, k, "initialised")
     session = Session(icfg, np.random.SeedSequence([seed, _INIT_STREAM]), profiles=[profile] * k,
                       ids=[f"agent{i + 1}" for i in range(k)])
-    backend = _make_backend(icfg, k)
+    backend = make_backend(icfg, k)
     session.play(TeamGame(k, backend, icfg.game), "test", cfg.protocol.games_per_block, 2,
                  False, 1)
     scores = np.array([np.mean([g["reward_sum"] + 150 for g in games])
@@ -187,9 +193,8 @@ def _initialised_agents(cfg: StudyConfig, seed: int, profile: HumanProfile):
 
 
 def _pretrain(cfg: StudyConfig, cond: Condition, seed: int, demos: dict[str, np.ndarray],
-              initialised: dict[str, np.ndarray] | None):
-    from simstudy.sac import DiscreteSAC, DQfDLosses
-
+              initialised: dict[str, np.ndarray] | None,
+              ) -> tuple[dict[str, np.ndarray], dict[str, float]]:
     entropy = cfg.sac.entropy_target if cond.target_entropy is None else cond.target_entropy
     rng = np.random.default_rng(np.random.SeedSequence([seed, _PRETRAIN_STREAM,
                                                         *cond.name.encode()]))
@@ -222,10 +227,7 @@ def prepare_transfer(cfg: StudyConfig, seed: int,
         except (OSError, ValueError, KeyError) as e:
             raise SimStudyError(f"{folder}: a damaged cache entry of simstudy ({e}); delete the "
                                 "folder and rerun") from None
-    from simstudy.protocol import StudyRecords
-
     records, policy = _expert_session(cfg, seed, progress)
-    assert isinstance(records, StudyRecords)
     demos = select_demonstrations(records.games[0], records.steps[0],
                                   cfg.expert.demo_games_per_block)
     kit = TransferKit(expert=records, expert_policy=policy, demonstrations=demos)
@@ -251,8 +253,6 @@ def _cache_root() -> Path:
 
 
 def _cache_key(cfg: StudyConfig, seed: int) -> str:
-    from simstudy import __version__
-
     what = {"format": CHECKPOINT_FORMAT, "simstudy": __version__, "seed": seed,
             "humans": asdict(ControllerParams()), "expert": asdict(cfg.expert) if cfg.expert
             else None, "protocol": asdict(cfg.protocol), "sac": asdict(cfg.sac),
@@ -294,8 +294,6 @@ def _safe(name: str) -> str:
 
 
 def _load_kit(folder: Path) -> TransferKit:
-    from simstudy.protocol import StudyRecords
-
     meta = json.loads((folder / "kit.json").read_text(encoding="utf-8"))
     with np.load(folder / "expert_steps.npz", allow_pickle=False) as z:
         rows, lengths = z["rows"], z["lengths"]

@@ -31,20 +31,18 @@ import json
 import os
 import shutil
 import struct
-from dataclasses import asdict
+from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
+from mcap.writer import CompressionType, Writer
 
+from hrcstats.manifest import Design, Manifest, SourceKind, Survey, Team
 from simstudy import __version__
-
-if TYPE_CHECKING:
-    from simstudy.agents import TeamAgents
-    from simstudy.config import StudyConfig
-    from simstudy.protocol import StudyRecords
-    from simstudy.transfer import TransferKit
+from simstudy.policy import Policy, save_npz
+from simstudy.records import StudyRecords
 
 __all__ = ["MESSAGE_DEFINITIONS", "TOPICS", "StudyWriter", "write_mcap_log"]
 
@@ -183,8 +181,6 @@ def write_mcap_log(path: Path, index: int, records: StudyRecords, metadata: dict
                    day: int | None = None) -> None:
     """Write participant ``index`` of ``records`` to the MCAP file ``path``; its log times start
     ``day`` days (default ``index``) after :data:`EPOCH_NS`."""
-    from mcap.writer import CompressionType, Writer
-
     base = EPOCH_NS + (index if day is None else day) * 86_400 * 10**9
     events: list[tuple[int, int, str, dict]] = []
     order = 0
@@ -233,24 +229,31 @@ def write_mcap_log(path: Path, index: int, records: StudyRecords, metadata: dict
         writer.finish()
 
 
-def _q(value: str) -> str:
-    return json.dumps(value, ensure_ascii=False)
-
-
 class StudyWriter:
-    """Context manager that writes a study folder atomically.
+    """Context manager that writes a study folder atomically: register, then write.
+
+    Teams are registered (:meth:`add_participant`, :meth:`add_reference`) and their logs
+    written by id (:meth:`write_log`); surveys, policies and other files are added as they
+    are; leaving the ``with`` block writes ``study.toml`` (through
+    :class:`hrcstats.manifest.Manifest`) and renames the folder into place. On an error nothing
+    is left behind. The writer decides nothing about the study: what it holds comes from the
+    caller (:func:`simstudy.protocol.run_study`).
 
     Examples
     --------
-    >>> with StudyWriter(out, cfg, seed=0) as w:   # doctest: +SKIP
-    ...     w.write(records)
+    >>> with StudyWriter(out, design=design, title="Pilot") as w:   # doctest: +SKIP
+    ...     w.add_participant("S01", "NoTL")
+    ...     w.write_log("S01", records, 0, {"participant": "S01"})
     """
 
-    def __init__(self, out: str | os.PathLike[str], cfg: StudyConfig, *, seed: int) -> None:
+    def __init__(self, out: str | os.PathLike[str], *, design: Design, title: str,
+                 source: SourceKind = "mcap", header: Sequence[str] = ()) -> None:
         self.out = Path(out)
-        self.cfg = cfg
-        self.seed = seed
         self.tmp = self.out.with_name(self.out.name + ".tmp")
+        self.design, self.title, self.source, self.header = design, title, source, header
+        self._participants: list[Team] = []
+        self._references: list[Team] = []
+        self._surveys: list[Survey] = []
 
     def __enter__(self) -> StudyWriter:
         if self.tmp.exists():
@@ -263,105 +266,53 @@ class StudyWriter:
         if exc_type is not None:
             shutil.rmtree(self.tmp, ignore_errors=True)
             return
+        Manifest(self.design, tuple(self._participants), tuple(self._references),
+                 tuple(self._surveys), self.title, self.source).write(self.tmp,
+                                                                      header=self.header)
         os.replace(self.tmp, self.out)
 
-    def write(self, records: StudyRecords, kit: TransferKit | None = None,
-              agent: TeamAgents | None = None,
-              imitation: dict[str, np.ndarray] | None = None) -> None:
-        """Write the manifest, the logs, the policies, the transfer artefacts and the
-        simulation record."""
-        cfg = self.cfg
-        (self.tmp / "logs").mkdir()
-        for i, pid in enumerate(records.ids):
-            meta = {"participant": pid, "group": records.groups[i], "preset": cfg.name,
-                    "seed": str(self.seed), "simstudy": __version__,
-                    "backend": cfg.backend}
-            write_mcap_log(self.tmp / "logs" / f"{pid}.mcap", i, records, meta)
-        if agent is not None:
-            (self.tmp / "policies").mkdir()
-            for i, pid in enumerate(records.ids):
-                agent.policy(i, participant=pid, condition=records.groups[i], preset=cfg.name,
-                             seed=self.seed).save(self.tmp / "policies" / f"{pid}.npz")
-        if kit is not None:
-            self.write_transfer(kit, len(records.ids))
-        extra = self.write_surveys(records)
-        (self.tmp / "study.toml").write_bytes(
-            self.manifest(records, extra, expert=kit is not None).encode("utf-8"))
-        sim: dict = {
-            "simstudy": __version__, "seed": self.seed, "config": asdict(cfg),
-            "participants": [
-                {"id": pid, "group": records.groups[i], "profile": asdict(records.profiles[i]),
-                 "condition": asdict(cfg.condition(records.groups[i]))}
-                for i, pid in enumerate(records.ids)],
-        }
-        if imitation is not None:  # stage 1 of the AMAC agents
-            for i, entry in enumerate(sim["participants"]):
-                if not np.isnan(imitation["actor_loss"][i]):
-                    entry["imitation"] = {k: float(v[i]) for k, v in imitation.items()
-                                          if not np.isnan(v[i])}
-        if kit is not None:
-            demos = kit.demonstrations or {}
-            sim["transfer"] = {
-                "expert_profile": asdict(kit.expert.profiles[0]),
-                "demonstrations": {
-                    "games": sorted({int(g) for g in demos.get("game", [])}),
-                    "transitions": len(demos.get("action", []))},
-                "initialised_agents": kit.ranking, "pretraining": kit.pretraining}
-        (self.tmp / "simulation.json").write_bytes(
-            (json.dumps(sim, indent=1, sort_keys=True, default=str) + "\n").encode("utf-8"))
+    # ------------------------------------------------------------------ registering
+    def add_participant(self, pid: str, group: str) -> None:
+        """Register participant ``pid`` of ``group``; its log is ``logs/<pid>.mcap``."""
+        self._participants.append(Team(pid, f"logs/{pid}.mcap", group))
 
-    def write_transfer(self, kit: TransferKit, n_participants: int) -> None:
-        """The expert's log and policy, the demonstrations, the initialised agents' ranking."""
-        from simstudy.policy import save_npz
+    def add_reference(self, rid: str, *, label: str = "") -> None:
+        """Register the reference team ``rid`` (e.g. the expert); its log is
+        ``logs/<rid>.mcap``."""
+        self._references.append(Team(rid, f"logs/{rid}.mcap", label=label))
 
-        meta = {"participant": "expert", "group": "reference", "preset": self.cfg.name,
-                "seed": str(self.seed), "simstudy": __version__, "backend": self.cfg.backend}
-        write_mcap_log(self.tmp / "logs" / "expert.mcap", 0, kit.expert, meta,
-                       day=n_participants)
-        assert kit.expert_policy is not None and kit.demonstrations is not None
+    # ------------------------------------------------------------------ writing
+    def write_log(self, pid: str, records: StudyRecords, index: int, metadata: dict[str, str],
+                  *, day: int | None = None) -> None:
+        """Write the log of registered team ``pid``: team ``index`` of ``records``."""
+        if pid not in {t.id for t in (*self._participants, *self._references)}:
+            raise ValueError(f"team {pid!r} is not registered; add it before writing its log")
+        (self.tmp / "logs").mkdir(exist_ok=True)
+        write_mcap_log(self.tmp / "logs" / f"{pid}.mcap", index, records, metadata, day=day)
+
+    def add_survey(self, survey: Survey, data: bytes) -> None:
+        """Write a questionnaire export to ``survey.file`` and list it in ``[[surveys]]``."""
+        self.write_file(survey.file, data)
+        self._surveys.append(survey)
+
+    def write_policy(self, name: str, policy: Policy) -> None:
+        """``policies/<name>.npz``."""
         (self.tmp / "policies").mkdir(exist_ok=True)
-        kit.expert_policy.save(self.tmp / "policies" / "expert.npz")
-        (self.tmp / "transfer").mkdir()
-        save_npz(self.tmp / "transfer" / "demonstrations.npz", kit.demonstrations)
-        if kit.ranking:
-            lines = ["agent,mean_score,wins,rank,chosen"]
-            lines += [f"{r['agent']},{r['mean_score']!r},{r['wins']},{r['rank']},"
-                      f"{str(r['chosen']).lower()}" for r in kit.ranking]
-            (self.tmp / "transfer" / "initialised_agents.csv").write_bytes(
-                ("\n".join(lines) + "\n").encode())
+        policy.save(self.tmp / "policies" / f"{name}.npz")
 
-    def write_surveys(self, records: StudyRecords) -> list[str]:
-        """Write the questionnaire exports; return the ``[[surveys]]`` lines for study.toml."""
-        from simstudy.surveys import write_surveys
+    def write_arrays(self, path: str, arrays: dict[str, np.ndarray]) -> None:
+        """An ``.npz`` file of ``arrays`` at ``path`` (relative to the study folder)."""
+        target = self.tmp / path
+        target.parent.mkdir(parents=True, exist_ok=True)
+        save_npz(target, arrays)
 
-        return write_surveys(self.tmp, records, self.seed)
+    def write_file(self, path: str, data: bytes) -> None:
+        """The bytes ``data`` at ``path`` (relative to the study folder)."""
+        target = self.tmp / path
+        target.parent.mkdir(parents=True, exist_ok=True)
+        target.write_bytes(data)
 
-    def manifest(self, records: StudyRecords, survey_lines: list[str],
-                 expert: bool = False) -> str:
-        cfg = self.cfg
-        labels = ", ".join(_q(b) for b in cfg.block_labels())
-        lines = [
-            'format = "hrcstats-study/1"',
-            f"title = {_q(cfg.title)}",
-            f"# written by simstudy {__version__}: preset {cfg.name!r}, seed {self.seed}, "
-            f"{cfg.backend} physics; simulation.json holds the configuration",
-            "",
-            "[design]",
-            'between = "group"',
-            f"groups = [{', '.join(_q(g) for g in cfg.groups)}]",
-            f"test_block_labels = [{labels}]",
-            f"games_per_block = {cfg.protocol.games_per_block}",
-            f"max_game_s = {round(cfg.game.max_steps * cfg.game.step_s, 9)!r}",
-            f"step_s = {round(cfg.game.step_s, 12)!r}",
-            "",
-            "[source]",
-            'kind = "mcap"',
-        ]
-        for i, pid in enumerate(records.ids):
-            lines += ["", "[[participants]]", f"id = {_q(pid)}",
-                      f"group = {_q(records.groups[i])}", f'log = "logs/{pid}.mcap"']
-        if expert:
-            lines += ["", "[[reference]]", 'id = "expert"', 'label = "expert (simulated)"',
-                      'log = "logs/expert.mcap"']
-        lines += survey_lines
-        return "\n".join(lines) + "\n"
+    def write_json(self, path: str, value: Any) -> None:
+        """``value`` as indented JSON with sorted keys at ``path``."""
+        self.write_file(path, (json.dumps(value, indent=1, sort_keys=True, default=str)
+                               + "\n").encode("utf-8"))

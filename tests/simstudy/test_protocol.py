@@ -52,7 +52,7 @@ def test_progress_reports_stages_and_training_updates(tmp_path, smoke_cfg, smoke
 def test_resume_after_interruption_gives_the_same_folder(tmp_path, smoke_cfg, smoke_study):
     out = tmp_path / "study"
     partial = run_study(smoke_cfg, out, seed=7, stop_after=2)
-    assert not out.exists() and (partial / "checkpoint.pkl").is_file()
+    assert not out.exists() and (partial / "checkpoint.npz").is_file()
     run_study(smoke_cfg, out, seed=7)  # the same command again resumes
     assert _files(out) == _files(smoke_study)
     assert not partial.exists()
