@@ -104,3 +104,32 @@ def test_questionnaire1_is_a_google_sheets_workbook_matched_without_a_column_map
     assert "questionnaire1.xlsx: read sheet 'Απαντήσεις φόρμας 1'" in study.notes
     answers = study.responses[study.responses["instrument"] == "demographics"]
     assert set(answers[answers["item"] == "dem_gender"]["answer"]) <= {"woman", "man"}
+
+
+def test_the_manifest_declares_the_game_geometry_and_the_expert(study):
+    from hrcstats.manifest import Manifest
+    from simstudy.game import GameConfig
+
+    game = GameConfig()
+    assert study.design.goal == game.goal
+    assert study.design.workspace == (game.x_range, game.y_range)
+    manifest = Manifest.read(study.root)
+    assert manifest.source == "mcap" and manifest.references[0].label == "expert (simulated)"
+    assert [t.path for t in manifest.participants] == ["logs/S01.mcap", "logs/S02.mcap",
+                                                       "logs/S03.mcap"]
+    text = (study.root / "study.toml").read_text(encoding="utf-8")
+    assert text.startswith("# written by simstudy ") and Manifest.parse(text) == manifest
+
+
+def test_a_preset_with_another_geometry_writes_it():
+    import tomllib
+
+    from hrcstats.manifest import Manifest
+    from simstudy.protocol import _design
+
+    design = _design(preset("tsitos-ppr"))  # Tsitos's workspace and goal
+    assert design.goal == (-0.264, 0.242)
+    assert design.workspace == ((-0.359, -0.179), (0.160, 0.340))
+    written = Manifest(design, ()).to_toml()
+    assert "goal = [-0.264, 0.242]\n" in written
+    assert Manifest.from_table(tomllib.loads(written))[0].design == design
