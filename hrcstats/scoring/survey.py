@@ -48,6 +48,7 @@ from hrcstats.sources.surveys import (
     SurveyTable,
     detect_form,
     find_participant_column,
+    get_dialect,
     match_columns,
     match_form,
     read_survey,
@@ -128,7 +129,7 @@ def _with_form(table: SurveyTable, form: Form | None, insts: Mapping[str, Instru
                opts: _Options, log: _Log) -> _Options:
     """The form's defaults under the explicit options (not for a long layout, which has no
     column order)."""
-    if form is None or table.spec.to_wide is not None:
+    if form is None or get_dialect(table.dialect).to_wide is not None:
         return opts
     fm = match_form(table, form, _form_instruments(form))
     log.notes.extend(fm.notes)
@@ -151,7 +152,7 @@ def _dialect_layout(table: SurveyTable, opts: _Options, log: _Log
     """The dialect's layout and occasion conventions: a long table made wide, the tool's own
     occasion column (REDCap events) when none is given."""
     occasion_column = opts.occasion_column
-    spec = table.spec
+    spec = get_dialect(table.dialect)
     if spec.to_wide is not None:
         table, long_occ = spec.to_wide(table)
         occasion_column = occasion_column or long_occ
@@ -194,9 +195,10 @@ def _check_coding(coding: Mapping[str, str], insts: Mapping[str, Instrument]) ->
 def _excluded_rows(table: SurveyTable, log: _Log) -> np.ndarray:
     """The rows to score: all but those the dialect says are not participants' responses."""
     keep = np.ones(len(table.data), dtype=bool)
-    if table.spec.excluded_rows is None:
+    excluded = get_dialect(table.dialect).excluded_rows
+    if excluded is None:
         return keep
-    out, reason = table.spec.excluded_rows(table)
+    out, reason = excluded(table)
     if out.any():
         rows = [table.rows[i] for i in np.flatnonzero(out)]
         log.notes.append(f"{log.name}: left out {int(out.sum())} "
@@ -315,6 +317,7 @@ def _code_columns(table: SurveyTable, match: ColumnMatch, insts: Mapping[str, In
                   ) -> dict[str, CodedColumn]:
     """Every matched column coded; undeclared categories, label variants and the tool's
     answer codes are noted, and bare numbers of a scale that needs a coding are an error."""
+    spec = get_dialect(table.dialect)
     coded: dict[str, CodedColumn] = {}
     needs_coding: dict[str, str] = {}
     answer_codes: set[str] = set()
@@ -323,7 +326,7 @@ def _code_columns(table: SurveyTable, match: ColumnMatch, insts: Mapping[str, In
         inst = insts[m.instrument]
         item = inst.item(m.item)
         raw = table.data[m.column].to_numpy(dtype=object)
-        c = CodedColumn.of(raw, AnswerCoder(inst, item, coding.get(inst.id), table.spec),
+        c = CodedColumn.of(raw, AnswerCoder(inst, item, coding.get(inst.id), spec),
                            table.missing_codes)
         coded[m.column] = c
         if (c.has(AnswerStatus.NEEDS_CODING) & keep).any():
@@ -350,9 +353,8 @@ def _code_columns(table: SurveyTable, match: ColumnMatch, insts: Mapping[str, In
     if needs_coding:
         inst_id = next(iter(needs_coding))
         raise require_coding(log.name, insts[inst_id], needs_coding[inst_id])
-    if answer_codes and table.spec.answer_code_note:
-        log.notes.append(f"{log.name}: "
-                         + table.spec.answer_code_note.format(n=len(answer_codes)))
+    if answer_codes and spec.answer_code_note:
+        log.notes.append(f"{log.name}: " + spec.answer_code_note.format(n=len(answer_codes)))
     return coded
 
 

@@ -75,7 +75,7 @@ def test_a_registered_tool_is_detected_and_scored(tmp_path, microsoft_forms, rng
     path = tmp_path / "Questionnaire(1-6).xlsx"
     _write_ms_forms(path, answers)
     table = read_survey(path)
-    assert table.dialect == "microsoft-forms" and table.spec is microsoft_forms
+    assert table.dialect == "microsoft-forms" and get_dialect(table.dialect) is microsoft_forms
     assert table.meta_columns == frozenset(MS_META)
     result = score_survey(path, ["ipip50"])
     assert result.dialect == "microsoft-forms"

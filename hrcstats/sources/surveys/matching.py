@@ -9,6 +9,7 @@ from dataclasses import dataclass
 
 from hrcstats.errors import DataError
 from hrcstats.instruments import Instrument, normalize_text
+from hrcstats.sources.surveys.dialects import dialect_names, get_dialect
 from hrcstats.sources.surveys.table import SurveyTable
 
 __all__ = ["ColumnMatch", "MatchedColumn", "find_participant_column", "match_columns"]
@@ -237,7 +238,8 @@ def find_participant_column(table: SurveyTable, requested: str | None) -> str:
                 return h
         raise DataError(f"{table.name} has no participant column {requested!r}; columns are "
                         f"{headers[:12]}{' ...' if len(headers) > 12 else ''}")
-    own = tuple(normalize_text(h) for h in table.spec.id_headers)
+    own = (tuple(normalize_text(h) for h in get_dialect(table.dialect).id_headers)
+           if table.dialect in dialect_names() else ())
     for wanted in (*own, *_PARTICIPANT_HEADERS):
         for h in headers:
             if h in table.meta_columns and wanted != "record_id" and wanted not in own:

@@ -4,12 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import pandas as pd
-
-if TYPE_CHECKING:
-    from hrcstats.sources.surveys.dialects import Dialect
 
 __all__ = ["ReadProblem", "SurveyTable"]
 
@@ -46,7 +42,8 @@ class SurveyTable:
     path
         The file read (``None`` for a table built in memory).
     dialect
-        The name of the detected or requested dialect (its :class:`Dialect` is :attr:`spec`).
+        The name of the detected or requested dialect (its description:
+        :func:`~hrcstats.sources.surveys.get_dialect`).
     data
         One row per response; one column per export column (headers made unique by suffixing
         `` (2)``...). Cells are strings, ``""`` for an empty answer and ``None`` for a cell that
@@ -83,10 +80,3 @@ class SurveyTable:
     @property
     def name(self) -> str:
         return self.path.name if self.path is not None else "<table>"
-
-    @property
-    def spec(self) -> Dialect:
-        """The registered :class:`~hrcstats.sources.surveys.Dialect` named by ``dialect``."""
-        from hrcstats.sources.surveys.dialects import get_dialect
-
-        return get_dialect(self.dialect)
