@@ -67,7 +67,8 @@ def build_context(
     if compare is not None and not any(s.id == "comparison" for s in specs):
         notes_at = next((i for i, s in enumerate(specs) if s.id == "data_notes"), len(specs))
         specs.insert(notes_at, kind.spec("comparison"))
-    run = ReportRun(StudyInputs(study, kind.options), FigureMaker(),
+    figures = FigureMaker()
+    run = ReportRun(StudyInputs(study, kind.options), figures,
                     StudyInputs(compare, kind.options) if compare is not None else None)
     sections = []
     for spec in specs:
@@ -77,6 +78,9 @@ def build_context(
         intro = (spec.intro,) if spec.intro else ()
         sections.append(replace(section, paragraphs=intro + tuple(section.paragraphs),
                                 template=template_for(spec) if template_for is not None else ""))
+    if progress is not None:
+        progress("drawing the figures")
+    sections = figures.render(sections)
     facts: tuple[tuple[str, Any], ...] = (
         ("Study", study.title or study.root.name),
         ("Folder", study.root.name),

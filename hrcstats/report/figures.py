@@ -1,23 +1,33 @@
 """The figure maker of the report: one style, deterministic bytes, stable names.
 
 A section hands :meth:`FigureMaker.make` a function that draws on a fresh
-:class:`matplotlib.figure.Figure` (with the functions of :mod:`hrcstats.plots`); the maker lays
-the figure out once and writes it as SVG (embedded in the page) and PNG (for slides and papers).
+:class:`matplotlib.figure.Figure` (with the functions of :mod:`hrcstats.plots`). When every
+section is built, :meth:`FigureMaker.render` draws the figures: each is laid out once and saved
+as SVG (embedded in the page) and PNG (for slides and papers) from the same figure. SVG and PNG
+are two renderers (vector and raster), so each figure is rendered twice; that is most of the
+report's time, and the figures are independent, so they are drawn in parallel on the machine's
+CPUs (forked worker processes, largest figure first). The bytes do not depend on the number of
+workers: each figure is drawn start to end by one process.
 """
 
 from __future__ import annotations
 
+import gc
 import io
-from collections.abc import Callable
+import multiprocessing
+import os
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import matplotlib
 from matplotlib.figure import Figure
 from matplotlib.typing import RcKeyType
 
-from hrcstats.report.views import FigureView
+from hrcstats.report.views import FigureView, Section
 
-__all__ = ["STYLE", "FigureMaker"]
+__all__ = ["PNG_DPI", "STYLE", "FigureMaker", "available_cpus"]
 
 STYLE: dict[RcKeyType, Any] = {
     "svg.hashsalt": "hrcstats",
@@ -36,16 +46,80 @@ PNG_DPI = 110
 """Resolution of the PNG files."""
 
 
+@dataclass(frozen=True, slots=True)
+class _Job:
+    """A figure to draw: what :meth:`FigureMaker.make` was given."""
+
+    name: str
+    draw: Callable[[Figure], None]
+    size: tuple[float, float]
+    layout: Literal["constrained"] | None
+
+
+def _render(job: _Job) -> tuple[bytes, bytes]:
+    """Draw one figure and return its SVG and PNG bytes (the same on every run)."""
+    with matplotlib.rc_context(STYLE):
+        fig = Figure(figsize=job.size, layout=job.layout)
+        job.draw(fig)
+        svg = io.BytesIO()
+        fig.savefig(svg, format="svg", metadata={"Date": None, "Creator": None})
+        fig.set_layout_engine("none")  # keep the positions found for the SVG: lay out once
+        png = io.BytesIO()
+        fig.savefig(png, format="png", dpi=PNG_DPI, metadata={"Software": None})
+    data = svg.getvalue()
+    start = data.find(b"<svg")
+    return (data[start:] if start > 0 else data), png.getvalue()
+
+
+_PENDING: tuple[_Job, ...] = ()
+"""The jobs of the running :func:`render_figures` call, inherited by its forked workers (the
+drawing functions are closures over the study's tables and cannot be pickled)."""
+
+
+def _render_pending(index: int) -> tuple[bytes, bytes]:
+    return _render(_PENDING[index])
+
+
+def available_cpus() -> int:
+    """The CPUs this process may run on."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except AttributeError:  # not on Linux
+        return os.cpu_count() or 1
+
+
+def _render_all(jobs: Sequence[_Job]) -> list[tuple[bytes, bytes]]:
+    """Render every job, on several CPUs where the machine has them and processes can be forked
+    (each figure is drawn by one process from start to end, so the bytes do not depend on how
+    many there are)."""
+    global _PENDING
+    workers = min(len(jobs), available_cpus())
+    if (workers < 2 or "fork" not in multiprocessing.get_all_start_methods()
+            or multiprocessing.current_process().daemon):  # a daemon may not have children
+        return [_render(job) for job in jobs]
+    # the largest figures first, so that no worker is left with a large one at the end
+    order = sorted(range(len(jobs)), key=lambda i: -jobs[i].size[0] * jobs[i].size[1])
+    _PENDING = tuple(jobs)
+    gc.freeze()  # the workers' collector then leaves the inherited objects (and pages) alone
+    try:
+        with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
+            done = dict(zip(order, pool.map(_render_pending, order), strict=True))
+    finally:
+        gc.unfreeze()
+        _PENDING = ()
+    return [done[i] for i in range(len(jobs))]
+
+
 class FigureMaker:
-    """Makes the report's figures; each name may be used once."""
+    """Collects the report's figures and draws them all at the end; each name is used once."""
 
     def __init__(self) -> None:
-        self.names: set[str] = set()
+        self._jobs: dict[str, _Job] = {}
 
     def make(self, name: str, caption: Any, alt: str, draw: Callable[[Figure], None],
              size: tuple[float, float] = (6.4, 3.6),
              layout: Literal["constrained"] | None = "constrained") -> FigureView:
-        """Draw one figure and return it as SVG and PNG bytes.
+        """Register one figure; its images are drawn by :meth:`render`.
 
         Parameters
         ----------
@@ -59,19 +133,23 @@ class FigureMaker:
             Width and height in inches.
         layout
             ``"constrained"``, or None when ``draw`` places the Axes itself.
+
+        Returns
+        -------
+        FigureView
+            The figure without its images (``svg`` and ``png`` are empty until
+            :meth:`render`).
         """
-        if name in self.names:
+        if name in self._jobs:
             raise AssertionError(f"figure name {name!r} used twice")  # internal invariant
-        self.names.add(name)
-        with matplotlib.rc_context(STYLE):
-            fig = Figure(figsize=size, layout=layout)
-            draw(fig)
-            svg = io.BytesIO()
-            fig.savefig(svg, format="svg", metadata={"Date": None, "Creator": None})
-            fig.set_layout_engine("none")  # keep the positions found for the SVG: lay out once
-            png = io.BytesIO()
-            fig.savefig(png, format="png", dpi=PNG_DPI, metadata={"Software": None})
-        data = svg.getvalue()
-        start = data.find(b"<svg")
-        return FigureView(id=f"figure-{name}", caption=caption, alt=alt,
-                          svg=data[start:] if start > 0 else data, png=png.getvalue(), name=name)
+        self._jobs[name] = _Job(name, draw, size, layout)
+        return FigureView(id=f"figure-{name}", caption=caption, alt=alt, svg=b"", png=b"",
+                          name=name)
+
+    def render(self, sections: Sequence[Section]) -> list[Section]:
+        """Draw every registered figure and return ``sections`` with their images filled in."""
+        jobs = list(self._jobs.values())
+        images = dict(zip((j.name for j in jobs), _render_all(jobs), strict=True))
+        self._jobs.clear()
+        return [replace(s, figures=tuple(replace(f, svg=images[f.name][0], png=images[f.name][1])
+                                         for f in s.figures)) for s in sections]

@@ -339,3 +339,19 @@ def test_mixed_model_section_reports_the_models_of_score_and_distance(tmp_path):
                                   subject="participant", between_order=study.groups).effects
         np.testing.assert_allclose(table["statistic"], want["statistic"], rtol=1e-9)
         np.testing.assert_allclose(table["p_value"], want["p_value"], rtol=1e-9)
+
+
+def test_figures_drawn_in_parallel_are_the_bytes_drawn_one_by_one(tiny, tmp_path, monkeypatch):
+    # the figures are drawn by forked workers where the machine has several CPUs; each figure
+    # is drawn start to end by one process, so the files do not depend on the number of workers
+    import hrcstats.report.figures as figures
+
+    monkeypatch.setattr(figures, "available_cpus", lambda: 1)
+    serial = build_report(tiny, out_dir=tmp_path / "serial", kind="summary").parent
+    monkeypatch.setattr(figures, "available_cpus", lambda: 3)
+    parallel = build_report(tiny, out_dir=tmp_path / "parallel", kind="summary").parent
+    names = sorted(p.relative_to(serial) for p in serial.rglob("*") if p.is_file())
+    assert names == sorted(p.relative_to(parallel) for p in parallel.rglob("*") if p.is_file())
+    assert len([n for n in names if n.suffix == ".png"]) == 4
+    for rel in names:
+        assert (serial / rel).read_bytes() == (parallel / rel).read_bytes(), rel
