@@ -2,7 +2,7 @@
 
 Usage::
 
-    python benchmarks/code_shape.py hrcstats/scoring.py hrcstats/sources/surveys hrcstats/report
+    python benchmarks/code_shape.py hrcstats/scoring hrcstats/sources/surveys hrcstats/report
 
 Each argument is a ``.py`` file or a folder (every ``.py`` file below it). For each module the
 script prints its line count and its longest function or method (qualified name and length in

@@ -12,7 +12,7 @@ import pandas as pd
 
 from hrcstats.instruments import Instrument
 
-__all__ = ["USABLE", "AnswerStatus", "ItemMatrix"]
+__all__ = ["EMPTY", "UNUSABLE", "USABLE", "AnswerStatus", "ItemMatrix", "ItemMatrixBuilder"]
 
 
 class AnswerStatus(enum.IntEnum):
@@ -99,9 +99,10 @@ class ItemMatrix:
 
     @classmethod
     def empty(cls, instrument: Instrument, participants: Sequence[str],
-              occasions: Sequence[str], rows: Sequence[int] | np.ndarray) -> _Builder:
+              occasions: Sequence[str], rows: Sequence[int] | np.ndarray) -> ItemMatrixBuilder:
         """A builder of a matrix whose every cell is :attr:`AnswerStatus.ABSENT`."""
-        return _Builder(instrument, tuple(participants), tuple(occasions), np.asarray(rows))
+        return ItemMatrixBuilder(instrument, tuple(participants), tuple(occasions),
+                                 np.asarray(rows))
 
     @property
     def n(self) -> int:
@@ -132,8 +133,8 @@ class ItemMatrix:
 
 
 @dataclass
-class _Builder:
-    """Fills a matrix column by column, then freezes it."""
+class ItemMatrixBuilder:
+    """Fills a matrix item by item (:meth:`put`), then freezes it (:meth:`freeze`)."""
 
     instrument: Instrument
     participants: tuple[str, ...]
