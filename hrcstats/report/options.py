@@ -168,10 +168,8 @@ class HeatmapsOptions:
     pooled: bool = True
     """Add one pooled heatmap per group."""
     cell_m: float = 0.01
-    """Cell size in metres."""
-    goal: tuple[float, float] | None = None
-    """``[x, y]`` of the goal in metres, ringed on the heatmaps; also gives the table of steps
-    at the goal's height (none: no ring and no table)."""
+    """Cell size in metres (the grid covers the study's ``[design] workspace``; the goal ringed
+    on the heatmaps is its ``[design] goal``)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -264,11 +262,8 @@ def _describe(hint: Any) -> str:
         return " or ".join(_describe(a) for a in get_args(hint))
     if hint is type(None):
         return "absent"
-    if origin is tuple:
-        args = get_args(hint)
-        if len(args) == 2 and args[1] is Ellipsis:
-            return f"a list of {_describe(args[0])}"
-        return f"a list of {len(args)} ({', '.join(_describe(a) for a in args)})"
+    if origin is tuple:  # every tuple option is tuple[X, ...]
+        return f"a list of {_describe(get_args(hint)[0])}"
     if origin is Mapping or hint is dict:
         return "a table of text values"
     return {bool: "true or false", int: "a whole number", float: "a number",
@@ -298,12 +293,7 @@ def _convert(value: Any, hint: Any) -> Any:
     if origin is tuple:
         if not isinstance(value, list):
             raise _Mismatch
-        args = get_args(hint)
-        if len(args) == 2 and args[1] is Ellipsis:
-            return tuple(_convert(v, args[0]) for v in value)
-        if len(value) != len(args):
-            raise _Mismatch
-        return tuple(_convert(v, a) for v, a in zip(value, args, strict=True))
+        return tuple(_convert(v, get_args(hint)[0]) for v in value)
     if origin is Mapping:
         if not isinstance(value, dict) or not all(isinstance(v, str) for v in value.values()):
             raise _Mismatch

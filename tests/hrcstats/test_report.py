@@ -355,3 +355,30 @@ def test_figures_drawn_in_parallel_are_the_bytes_drawn_one_by_one(tiny, tmp_path
     assert len([n for n in names if n.suffix == ".png"]) == 4
     for rel in names:
         assert (serial / rel).read_bytes() == (parallel / rel).read_bytes(), rel
+
+
+def test_heatmaps_take_the_goal_and_the_workspace_from_the_study(tmp_path, monkeypatch):
+    import hrcstats.report.sections.games as games
+    from hrcstats.measures import occupancy
+
+    study = write_tiny_study(tmp_path / "s", per_group=2, blocks=2, reference=False)
+    manifest = study / "study.toml"
+    manifest.write_text(manifest.read_text().replace(
+        "[design]\n", "[design]\ngoal = [-0.3, 0.2]\nworkspace = [[-0.4, -0.15], [0.15, 0.35]]\n"))
+    workspaces = []
+
+    def spy(steps, **kwargs):
+        workspaces.append(kwargs["workspace"])
+        return occupancy(steps, **kwargs)
+
+    monkeypatch.setattr(games, "occupancy", spy)
+    out = build_report(study, out_dir=tmp_path / "r").parent
+    assert workspaces and all(w == {"x": (-0.4, -0.15), "y": (0.15, 0.35)} for w in workspaces)
+    html = (out / "index.html").read_text(encoding="utf-8")
+    assert "of the goal (-0.3, 0.2) on that axis" in html
+    band = pd.read_csv(out / "tables" / "heatmap_goal_band.csv")
+    steps = load_study(study).steps
+    first = steps[(steps["phase"] == "test") & (steps["block"] == 1)
+                  & (steps["group"] == "TL")]
+    row = band[(band["team"] == "TL: pooled (2 participants)") & (band["block"] == 1)].iloc[0]
+    assert row["share_y_at_goal"] == pytest.approx(((first["y"] - 0.2).abs() <= 0.01).mean())

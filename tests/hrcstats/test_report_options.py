@@ -52,8 +52,7 @@ def test_the_shipped_kinds_resolve_to_frozen_options():
     thesis = load_kind("thesis")
     heat = next(s for s in thesis.sections if s.id == "heatmaps")
     assert isinstance(heat.options, HeatmapsOptions)
-    assert heat.options.goal == (-0.265, 0.251) and heat.options.blocks == ("first", "middle",
-                                                                             "last")
+    assert heat.options.blocks == ("first", "middle", "last") and heat.options.cell_m == 0.01
     with pytest.raises(dataclasses.FrozenInstanceError):
         heat.options.cell_m = 0.02  # type: ignore[misc]
     anova = next(s for s in thesis.sections if s.id == "robust_anova")
@@ -64,7 +63,7 @@ def test_the_shipped_kinds_resolve_to_frozen_options():
 
 def test_unknown_option_of_a_section_names_file_section_and_key(tmp_path):
     kind = write_kind(tmp_path / "k", '[[sections]]\nid = "overview"\n'
-                      '[[sections]]\nid = "heatmaps"\ngoal = [-0.265, 0.251]\ncel_m = 0.02\n')
+                      '[[sections]]\nid = "heatmaps"\npooled = false\ncel_m = 0.02\n')
     with pytest.raises(KindError) as e:
         load_kind(kind)
     message = str(e.value)
@@ -83,7 +82,7 @@ def test_unknown_key_of_the_kind_options_is_an_error(tmp_path):
 @pytest.mark.parametrize(("entry", "expected"), [
     ('id = "robust_anova"\ntr = "0.2"', "tr = '0.2' is not a number"),
     ('id = "learning_curves"\nindividual = 1', "individual = 1 is not true or false"),
-    ('id = "heatmaps"\ngoal = [0.1]', "goal = [0.1] is not a list of 2"),
+    ('id = "heatmaps"\nblocks = "last"', "blocks = 'last' is not a list of"),
     ('id = "learning_curves"\nsd = "pop"', "sd = 'pop' is not 'sample' or 'population'"),
     ('id = "data_notes"\nmax_notes = 2.5', "max_notes = 2.5 is not a whole number"),
     ('id = "overview"\ntitle = 3', "title must be a text"),

@@ -268,7 +268,7 @@ def _goal_band(inp: StudyInputs, rows: list[tuple[str, pd.DataFrame]], blocks: l
 
 
 def _draw_heatmaps(fig: Figure, inp: StudyInputs, grids: list[tuple[str, pd.DataFrame]],
-                   blocks: list[int], goal: tuple[float, float] | None) -> None:
+                   blocks: list[int], goal: tuple[float, float]) -> None:
     axes = fig.subplots(len(grids), len(blocks), squeeze=False, sharex=True, sharey=True)
     fig.subplots_adjust(left=0.1, right=0.9, bottom=0.5 / fig.get_figheight(),
                         top=1 - 0.45 / fig.get_figheight(), wspace=0.08, hspace=0.42)
@@ -297,7 +297,8 @@ def _draw_heatmaps(fig: Figure, inp: StudyInputs, grids: list[tuple[str, pd.Data
 
 def heatmaps(run: ReportRun, opts: HeatmapsOptions, title: str) -> Section:
     """Occupancy heatmaps of a participant per group, the reference teams and the pooled groups
-    (thesis Figure 6.8), and the share of steps at the goal's height."""
+    (thesis Figure 6.8), and the share of steps at the goal's height; the grid covers the
+    study's workspace and the ring marks its goal (``[design] workspace`` and ``goal``)."""
     inp = run.inputs
     sid = "heatmaps"
     title = title or "Where the teams moved: occupancy heatmaps"
@@ -307,11 +308,13 @@ def heatmaps(run: ReportRun, opts: HeatmapsOptions, title: str) -> Section:
         return Section(sid, title, note="No step data in this study (the logs record games only), "
                        "so there are no heatmaps.")
     blocks = _resolve_blocks(inp, opts.blocks)
-    goal, cell = opts.goal, opts.cell_m
+    goal, cell = inp.design.goal, opts.cell_m
+    (x_low, x_high), (y_low, y_high) = inp.design.workspace
     rows, chosen, remarks = _heatmap_teams(inp, opts)
-    grids = [(label, occupancy(part[part["block"].isin(blocks)], by=("block",), cell_m=cell))
+    grids = [(label, occupancy(part[part["block"].isin(blocks)], by=("block",), cell_m=cell,
+                               workspace={"x": (x_low, x_high), "y": (y_low, y_high)}))
              for label, part in rows]
-    band_rows = _goal_band(inp, rows, blocks, goal, cell) if goal is not None else []
+    band_rows = _goal_band(inp, rows, blocks, goal, cell)
     fig = run.figures.make(
         "heatmaps",
         Markup("Share of the 200 ms steps that the end effector spent in each {} cm \u00d7 {} cm "
