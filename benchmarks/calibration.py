@@ -169,14 +169,14 @@ def expert_profile() -> None:
     from simstudy.config import preset
     from simstudy.game import TeamGame
     from simstudy.humans import EXPERT
-    from simstudy.protocol import Session, _make_backend
+    from simstudy.session import Session, make_backend
     from simstudy.transfer import _team_config
 
     cfg = _team_config(preset("thesis-followup", backend="kinematic"), 40, "expert")
     for label, random_agent, seed in (("uniformly random agent", True, 1),
                                       ("40 untrained agents", False, 2)):
         s = Session(cfg, np.random.SeedSequence(seed), profiles=[EXPERT] * 40)
-        s.play(TeamGame(40, _make_backend(cfg, 40), cfg.game), "test", 10, 2, random_agent, 1)
+        s.play(TeamGame(40, make_backend(cfg, 40), cfg.game), "test", 10, 2, random_agent, 1)
         means = np.array([np.mean([g["reward_sum"] + 150 for g in gs]) for gs in s.records.games])
         print(f"simulated expert, {label}: block means median {np.median(means):.1f}, IQR "
               f"{np.percentile(means, 25):.1f}-{np.percentile(means, 75):.1f}, range "

@@ -61,6 +61,10 @@ class ProtocolConfig:
     """the agent plays uniformly at random while fewer than this many test games are done
     plus the batch right after (the original's ``test_count <= stop_random_agent``), unless it
     starts from an initialised agent"""
+    timeout_terminal: bool = False
+    """store a timed-out training game's last transition as terminal (no bootstrapping from
+    its next state), as the original code did (``done = check_if_game_ended()``, true on a win
+    and on a timeout); ``False``: only a win ends the return, a time-out is a truncation"""
     rest_s: float = 180.0
     """time of an offline session, for the log clock (s)"""
     between_games_s: float = 9.0
@@ -69,23 +73,29 @@ class ProtocolConfig:
 
 @dataclass(frozen=True)
 class LfDConfig:
-    """Learning from demonstrations as the thesis ran it (section 5.2.2).
+    """Learning from demonstrations (thesis section 5.2.2).
 
-    Pre-training: one offline session on the demonstrations only (``pretrain_updates``), from
-    the initialised agent where the condition has one; the pre-trained agent is then given to
-    every participant of the group (``"shared"``, thesis: "uniformly employed for all
-    participants within the TL group"), or each agent pre-trains on its own (``"per-agent"``).
-    Then session ``k`` draws ``int(B p_k)`` demonstration and ``int(B (1 - p_k))`` own
-    transitions per mini-batch. No extra losses by default (the thesis dropped DQfD's
-    large-margin, n-step and L2 losses); the weights turn them on.
+    Session ``k`` draws ``int(B p_k)`` demonstration and ``int(B (1 - p_k))`` own transitions
+    per mini-batch. Pre-training (``pretrain``): ``"none"``, as the original code ran (it
+    constructs the pre-trained "LfD initialised agent" but never loads it, so every TL agent
+    started from fresh networks; the demonstrations reach it through the mixed mini-batches
+    only), or ``"shared"``, as the thesis's text describes it: one offline session of
+    ``pretrain_updates`` updates on the demonstrations only, from the initialised agent where
+    the condition has one, whose networks then start every participant of the group ("uniformly
+    employed for all participants within the TL group") with a fresh temperature (alpha = 1) and
+    fresh optimiser states, as a reload in the original code would (its ``save_models`` keeps the
+    networks only). No extra losses by default (the thesis dropped DQfD's large-margin, n-step
+    and L2 losses); the weights turn them on.
     """
 
     demo_shares: tuple[float, ...] = (0.8, 0.6, 0.4, 0.2, 0.1)
     """demonstration share of each offline session (main study; follow-up 0.8 ... 0.1 in 7);
     from the git history of ``scripts/sac_discrete_agent.py``"""
+    pretrain: Literal["none", "shared"] = "none"
+    """pre-training before the first training block: none (the code) or shared (the text)"""
     pretrain_updates: int = 14_000
-    """updates of the pre-training session on the demonstrations only (one offline session)"""
-    pretrain: Literal["shared", "per-agent"] = "shared"
+    """updates of the pre-training session on the demonstrations only (one offline session;
+    the one stored configuration of such a run in the original repository has 4,000)"""
     margin_weight: float = 0.0
     """DQfD large-margin loss weight (Hester et al.: 1.0); 0 = off (thesis)"""
     margin: float = 0.8
@@ -137,8 +147,9 @@ class Condition:
     name: str
     transfer: Transfer = "none"
     initialised_agent: bool = False
-    """start from the median of the initialised agents (thesis 5.2.1) and use its policy from
-    the first training block (instead of a uniformly random agent)"""
+    """start from the median of the initialised agents (thesis 5.2.1's text) and use its policy
+    from the first training block (instead of a uniformly random agent); the original code
+    never loaded it (see the thesis presets' notes)"""
     lfd: LfDConfig = field(default_factory=LfDConfig)
     ppr: PPRConfig = field(default_factory=PPRConfig)
     amac: AMACCondition = field(default_factory=AMACCondition)
@@ -159,8 +170,15 @@ class ExpertConfig:
 
     profile: HumanProfile = EXPERT
     demo_games_per_block: tuple[int, ...] = (0, 2, 3, 3, 2)
-    """winning games taken from training block 1, 2, ...; a block with fewer wins gives what it
-    has and the shortfall is taken from the next blocks"""
+    """winning games taken from training block 1, 2, ... (the original's
+    ``num_extracted_games_per_episode``)"""
+    demo_selection: Literal["random", "longest", "first"] = "random"
+    """which of a block's winning training games: drawn at random (the original's last
+    ``ExperttoDemoBufferTestFunc.py``, which wrote ``final_demo_buffer.npy``), the longest (an
+    earlier version of that script) or the first ones"""
+    demo_shortfall: Literal["skip", "carry"] = "skip"
+    """a block with fewer wins than asked gives what it has (``"skip"``, the original's
+    ``min(k, wins)``), or passes the shortfall on to the next blocks (``"carry"``)"""
 
 
 @dataclass(frozen=True)
@@ -219,18 +237,27 @@ _THESIS_NOTES = (
     "random agent, then batches of 10 training games, 14,000 offline updates, 10 test games",
     "SAC: thesis Table 5.1 with the code's values where they differ (alpha learning rate "
     "0.002, Adam eps 1e-4, twin dueling critics, tau 0.005 after every update)",
-    "initialised agent (thesis 5.2.1, text): the expert plays 10 games with each of 15 agents; "
-    "the median by mean score starts both groups, whose first training block then uses its "
-    "policy (the code's random-agent rule would apply without a loaded model)",
-    "LfD (thesis 5.2.2): one pre-training session on the expert's 10 winning training games, "
-    "shared by the whole group, then falling demonstration shares (code's git history); no "
-    "large-margin, n-step or L2 loss (thesis text)",
+    "agents (the code, game_control_sign.py): every participant's agent starts from fresh "
+    "networks and plays its first training block uniformly at random (stop_random_agent: 10), "
+    "in both groups; the code constructs the initialised agent (thesis 5.2.1) and the "
+    "pre-trained LfD agent (5.2.2) but never calls load_models(), and in the real logs every "
+    "first training block is uniformly random (P(repeat the previous action) 0.32-0.34 in all "
+    "8 follow-up runs); the 15 initialised agents are still ranked and written with the study "
+    "(Figure 5.3); Condition(initialised_agent=True) with LfDConfig(pretrain='shared') is the "
+    "pipeline the text describes",
+    "LfD: the expert's demonstrations (2, 3, 3 and 2 winning training games of its blocks 2-5, "
+    "drawn at random, a block with fewer wins giving what it has: the code's "
+    "ExperttoDemoBufferTestFunc.py) in every mini-batch of the offline sessions at falling "
+    "shares (the code's git history); no pre-training (never loaded, above); no large-margin, "
+    "n-step or L2 loss (thesis text)",
+    "a timed-out training game's last transition is stored as terminal, as the code's "
+    "check_if_game_ended() made it",
     "game geometry: the thesis branch's robot_control_params.yaml; starts on the agent's edges "
     "at any height, as in the real logs (the configuration's four corners are not what ran)",
 )
 
 _FOLLOWUP_LFD = LfDConfig(demo_shares=(0.8, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1))
-_FOLLOWUP_RUN: dict[str, Any] = {"protocol": ProtocolConfig(batches=7),
+_FOLLOWUP_RUN: dict[str, Any] = {"protocol": ProtocolConfig(batches=7, timeout_terminal=True),
                  "sac": SACConfig(activation="relu", target_entropy=0.4),
                  "expert": ExpertConfig(), "initialised_agents": 15}
 """The follow-up's protocol, SAC settings, expert and initialised agents (thesis 6.2)."""
@@ -240,8 +267,8 @@ PRESETS: dict[str, StudyConfig] = {
         name="thesis-main",
         title="Simulated thesis main study: LfD vs no transfer, tanh, target entropy 0.98 ln 3",
         participants=16,
-        conditions=(Condition("NoTL", initialised_agent=True),
-                    Condition("LfD", "lfd", initialised_agent=True)),
+        conditions=(Condition("NoTL"), Condition("LfD", "lfd")),
+        protocol=ProtocolConfig(timeout_terminal=True),
         sac=SACConfig(activation="tanh", target_entropy_ratio=0.98),
         expert=ExpertConfig(),
         initialised_agents=15,
@@ -254,8 +281,7 @@ PRESETS: dict[str, StudyConfig] = {
         title="Simulated thesis follow-up: LfD vs no transfer, ReLU, target entropy 0.4 nats, "
               "7 batches",
         participants=8,
-        conditions=(Condition("NoTL", initialised_agent=True),
-                    Condition("LfD", "lfd", initialised_agent=True, lfd=_FOLLOWUP_LFD)),
+        conditions=(Condition("NoTL"), Condition("LfD", "lfd", lfd=_FOLLOWUP_LFD)),
         **_FOLLOWUP_RUN,
         notes=(*_THESIS_NOTES,
                "follow-up (thesis 6.2): ReLU and an absolute target entropy of 0.4 nats (the "
@@ -267,7 +293,7 @@ PRESETS: dict[str, StudyConfig] = {
         title="Simulated Tsitos & Dagioglou study: PPR vs no transfer, ReLU, 0.4 nats, 7 batches",
         participants=12,
         conditions=(Condition("NoTL"), Condition("PPR", "ppr")),
-        protocol=ProtocolConfig(batches=7, familiarisation_games=7),
+        protocol=ProtocolConfig(batches=7, familiarisation_games=7, timeout_terminal=True),
         sac=SACConfig(activation="relu", target_entropy=0.4),
         game=GameConfig(x_range=(-0.359, -0.179), y_range=(0.160, 0.340),
                         goal=(-0.264, 0.242)),
@@ -281,7 +307,8 @@ PRESETS: dict[str, StudyConfig] = {
             "by the untrained actor is not reproduced (every baseline game is random)",
             "PPR (code): psi = 0.70 - 0.01 per training game, per decision, training games only; "
             "the expert policy is the agent of the expert's own 150-game session",
-            "SAC: ReLU, target entropy 0.4 nats ('0.36 ln|A|' in the thesis's Table 5.1)",
+            "SAC: ReLU, target entropy 0.4 nats ('0.36 ln|A|' in the thesis's Table 5.1); a "
+            "timed-out training game's last transition is terminal (check_if_game_ended())",
             "workspace and goal of Tsitos's code; participants per group are not documented "
             "(his repository holds 6 TL and 8 no-TL models): 6 + 6 here",
         ),
@@ -294,7 +321,7 @@ PRESETS: dict[str, StudyConfig] = {
         conditions=(Condition("C0.98", target_entropy=0.98 * math.log(3)),
                     Condition("C0.75", target_entropy=0.75 * math.log(3)),
                     Condition("C0.36", target_entropy=0.4)),
-        protocol=ProtocolConfig(batches=7),
+        protocol=ProtocolConfig(batches=7, timeout_terminal=True),
         sac=SACConfig(activation="tanh"),
         participant_profile="expert",
         notes=(
@@ -311,14 +338,17 @@ PRESETS: dict[str, StudyConfig] = {
               "001) on the follow-up's protocol",
         participants=16,
         conditions=(Condition("NoTL", initialised_agent=True),
-                    Condition("LfD", "lfd", initialised_agent=True, lfd=_FOLLOWUP_LFD),
+                    Condition("LfD", "lfd", initialised_agent=True,
+                              lfd=replace(_FOLLOWUP_LFD, pretrain="shared")),
                     Condition("PPR", "ppr", initialised_agent=True),
                     Condition("AMAC", "amac", initialised_agent=True)),
         **_FOLLOWUP_RUN,
         notes=(*_THESIS_NOTES,
                "the follow-up's protocol and SAC settings (ReLU, 0.4 nats, 7 batches) for all "
                "four conditions, on the same simulated population, every group starting from "
-               "the median initialised agent so that only the transfer method differs",
+               "the median initialised agent (the text's pipeline, not the code's fresh "
+               "agents) so that only the transfer method differs; LfD pre-trains as the text "
+               "describes",
                "PPR as Tsitos's code (psi = 0.70 - 0.01 per training game), here from the "
                "initialised agent instead of Tsitos's random first block",
                "AMAC (simstudy.amac): stage 1 behaviour cloning of the demonstrations for one "
@@ -331,18 +361,21 @@ PRESETS: dict[str, StudyConfig] = {
         participants=4,
         conditions=(Condition("NoTL", initialised_agent=True),
                     Condition("LfD", "lfd", initialised_agent=True,
-                              lfd=LfDConfig(demo_shares=(0.8, 0.4), pretrain_updates=20,
+                              lfd=LfDConfig(demo_shares=(0.8, 0.4), pretrain="shared",
+                                            pretrain_updates=20,
                                             margin_weight=1.0, nstep_weight=1.0, nstep=3,
                                             l2_weight=1e-5)),
                     Condition("PPR", "ppr"),
                     Condition("AMAC", "amac", initialised_agent=True,
                               amac=AMACCondition(pretrain_updates=20))),
         protocol=ProtocolConfig(familiarisation_games=1, games_per_block=2, batches=2,
-                                updates_per_session=20, random_agent_until_test_games=2),
+                                updates_per_session=20, random_agent_until_test_games=2,
+                                timeout_terminal=True),
         sac=SACConfig(batch_size=32, target_entropy=0.4, activation="relu"),
         expert=ExpertConfig(demo_games_per_block=(1, 1)),
         initialised_agents=3,
-        notes=("every condition once, with DQfD's extra losses on, in seconds (for tests)",),
+        notes=("every condition once, LfD with the text's pre-training and DQfD's extra losses "
+               "on, in seconds (for tests)",),
     ),
 }
 """The named presets of ``simstudy run --preset``."""

@@ -159,8 +159,9 @@ class Session:
             self.timing["action"] += t2 - t1
             self.timing["physics"] += t3 - t2
             if phase == "train":
+                terminal = res.done if self.cfg.protocol.timeout_terminal else res.won
                 self.agent.add(slots, res.obs, action, res.reward, res.next_obs,
-                               res.won.astype(float), res.done.astype(float), key)
+                               terminal.astype(float), res.done.astype(float), key)
             agent_acc = AGENT_ACCELERATIONS[action]
             rows = np.column_stack([res.obs, res.next_obs, key * 0.1, action,
                                     human_acc, agent_acc, res.reward, expert_acted])

@@ -7,18 +7,20 @@ demonstrations, the initialised agents, LfD pre-training (PPR acts in
   says otherwise) plays the study's whole protocol with a new no-transfer agent, as the lab's
   expert did before each study. It is the study's reference team.
 * **Demonstrations** (thesis 5.2.2 and Figure 5.2): the transitions ``(s, a, r, s', done)`` of
-  the expert's *winning training games*, the first ``demo_games_per_block[b]`` of training block
-  ``b + 1`` (2, 3, 3, 2 of blocks 2-5: 10 games); a block with fewer wins passes its shortfall to
-  the next. Only training games are used because only they were recorded into the replay buffer
-  in the original code.
+  ``demo_games_per_block[b]`` of the expert's *winning training games* of training block
+  ``b + 1`` (2, 3, 3, 2 of blocks 2-5: 10 games), drawn at random (or the longest, or the
+  first: :class:`~simstudy.config.ExpertConfig`); a block with fewer wins gives what it has, as
+  the original's ``ExperttoDemoBufferTestFunc.py``. Only training games are used because only
+  they were recorded into the replay buffer in the original code.
 * **The expert policy** of PPR is the expert session's final agent (Tsitos's ``rl_models/expert``
   came from the expert's 150-game session).
 * **Initialised agents** (thesis 5.2.1, Figure 5.3): ``initialised_agents`` agents, each with its
   own random initialisation, play one block of test games with the expert; ranked by mean score
   (ascending), the median one starts every group whose condition asks for it.
-* **LfD pre-training**: one agent per LfD condition, from the median initialised agent (or its own
-  initialisation), trained offline on the demonstrations only, then given to every participant of
-  the group.
+* **LfD pre-training** (only with ``LfDConfig(pretrain="shared")``, the thesis's text; the
+  original code never loaded such an agent): one agent per LfD condition, from the median
+  initialised agent (or its own initialisation), trained offline on the demonstrations only;
+  its networks then start every participant of the group, with a fresh temperature.
 
 All of it depends only on the configuration and the seed, so it is computed once and cached in
 ``$SIMSTUDY_CACHE/transfer/<hash>/`` (default ``$XDG_CACHE_HOME/simstudy``, i.e.
@@ -51,9 +53,10 @@ from simstudy.session import Session, familiarisation_game, make_backend, stages
 
 __all__ = ["TransferKit", "prepare_transfer", "select_demonstrations"]
 
-_EXPERT_STREAM, _INIT_STREAM, _PRETRAIN_STREAM = 0xE4, 0x1A, 0x9E
-"""Extra entropy words that give the expert, the initialised agents and the pre-training their
-own random streams, apart from the participants' (``SeedSequence(seed)``)."""
+_EXPERT_STREAM, _INIT_STREAM, _PRETRAIN_STREAM, _DEMO_STREAM = 0xE4, 0x1A, 0x9E, 0xD3
+"""Extra entropy words that give the expert, the initialised agents, the pre-training and the
+choice of demonstrations their own random streams, apart from the participants'
+(``SeedSequence(seed)``)."""
 
 DEMO_FIELDS = ("obs", "action", "reward", "next_obs", "done", "end", "game")
 
@@ -93,9 +96,13 @@ class TransferKit:
         """Start the agents of ``session`` as their conditions say, and give the LfD and AMAC
         agents the demonstrations."""
         for i, cond in enumerate(session.conditions):
-            if cond.transfer == "lfd":
-                assert self.pretrained is not None and self.demonstrations is not None
-                session.agent.set_networks(i, self.pretrained[cond.name])
+            if cond.transfer == "lfd" and cond.lfd.pretrain == "shared":
+                assert self.pretrained is not None
+                nets = self.pretrained[cond.name]
+                # the networks only: the temperature restarts at alpha = 1 (and the optimisers
+                # fresh), as loading a saved model did in the original code
+                session.agent.set_networks(i, {**nets,
+                                               "log_alpha": np.zeros_like(nets["log_alpha"])})
             elif cond.initialised_agent:
                 assert self.initialised is not None
                 session.agent.set_networks(i, self.initialised)
@@ -112,10 +119,21 @@ class TransferKit:
 
 
 def select_demonstrations(games: list[dict[str, Any]], steps: list[np.ndarray],
-                          per_block: tuple[int, ...]) -> dict[str, np.ndarray]:
-    """The demonstration transitions: the first ``per_block[b]`` winning training games of
-    training block ``b + 1``, a shortfall passed on to the next block (and, after the last
-    entry, to later blocks until the total is reached)."""
+                          per_block: tuple[int, ...], selection: str = "random",
+                          shortfall: str = "skip",
+                          rng: np.random.Generator | None = None) -> dict[str, np.ndarray]:
+    """The demonstration transitions: ``per_block[b]`` winning training games of training block
+    ``b + 1``, chosen by ``selection`` (``"random"``: drawn without replacement with ``rng``;
+    ``"longest"``: most steps first, ties by game number; ``"first"``: in the order played).
+    A block with fewer wins gives what it has (``shortfall="skip"``), or passes the shortfall
+    on to the next blocks (``"carry"``; after the last entry, to later blocks until the total is
+    reached). The chosen games are returned in the order played."""
+    if selection not in ("random", "longest", "first"):
+        raise ValueError(f"unknown demonstration selection {selection!r}")
+    if shortfall not in ("skip", "carry"):
+        raise ValueError(f"unknown demonstration shortfall rule {shortfall!r}")
+    if selection == "random" and rng is None:
+        raise ValueError("a random choice of demonstrations needs a generator (rng)")
     wins: dict[int, list[int]] = {}
     for k, g in enumerate(games):
         if g["phase"] == "train" and g["outcome"] == "win":
@@ -124,10 +142,22 @@ def select_demonstrations(games: list[dict[str, Any]], steps: list[np.ndarray],
     chosen: list[int] = []
     owed = 0
     for b in blocks:
-        owed += per_block[b - 1] if b - 1 < len(per_block) else 0
-        take = wins.get(b, [])[:owed]
+        asked = per_block[b - 1] if b - 1 < len(per_block) else 0
+        owed = owed + asked if shortfall == "carry" else asked
+        if not owed:
+            continue
+        pool = wins.get(b, [])
+        if selection == "random":
+            assert rng is not None
+            order = [pool[i] for i in rng.permutation(len(pool))]
+        elif selection == "longest":
+            order = sorted(pool, key=lambda k: -len(steps[k]))
+        else:
+            order = pool
+        take = order[:owed]
         chosen += take
         owed -= len(take)
+    chosen.sort()
     if not chosen:
         raise SimStudyError("the simulated expert won none of its training games, so there are "
                             "no demonstrations; use more games per block or another seed")
@@ -228,14 +258,16 @@ def prepare_transfer(cfg: StudyConfig, seed: int,
             raise SimStudyError(f"{folder}: a damaged cache entry of simstudy ({e}); delete the "
                                 "folder and rerun") from None
     records, policy = _expert_session(cfg, seed, progress)
-    demos = select_demonstrations(records.games[0], records.steps[0],
-                                  cfg.expert.demo_games_per_block)
+    demos = select_demonstrations(
+        records.games[0], records.steps[0], cfg.expert.demo_games_per_block,
+        cfg.expert.demo_selection, cfg.expert.demo_shortfall,
+        np.random.default_rng(np.random.SeedSequence([seed, _DEMO_STREAM])))
     kit = TransferKit(expert=records, expert_policy=policy, demonstrations=demos)
     if cfg.initialised_agents:
         kit.ranking, kit.initialised = _initialised_agents(cfg, seed, cfg.expert.profile)
     kit.pretrained, kit.pretraining = {}, {}
     for cond in cfg.conditions:
-        if cond.transfer == "lfd":
+        if cond.transfer == "lfd" and cond.lfd.pretrain == "shared":
             if progress is not None:
                 progress(f"pre-training the {cond.name} agent on the demonstrations", 0, 1)
             kit.pretrained[cond.name], kit.pretraining[cond.name] = _pretrain(

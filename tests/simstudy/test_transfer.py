@@ -6,13 +6,15 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch")
 
-from simstudy.config import PPRConfig, preset  # noqa: E402
+from simstudy import transfer  # noqa: E402
+from simstudy.config import Condition, PPRConfig, preset  # noqa: E402
 from simstudy.errors import SimStudyError  # noqa: E402
 from simstudy.policy import Policy  # noqa: E402
 from simstudy.sac import DiscreteSAC, DQfDLosses, SACConfig  # noqa: E402
@@ -121,7 +123,7 @@ def test_ppr_schedule_is_tsitos():
     assert decayed.psi(10, 4) == pytest.approx(0.60 * 0.95**4)
 
 
-def test_demonstrations_are_the_first_winning_training_games_per_block():
+def _demo_games():
     def g(phase, block, game, outcome):
         return {"phase": phase, "block": block, "game": game, "outcome": outcome}
 
@@ -129,15 +131,45 @@ def test_demonstrations_are_the_first_winning_training_games_per_block():
              g("train", 2, 3, "win"), g("train", 3, 4, "win"), g("train", 3, 5, "win"),
              g("train", 3, 6, "win"), g("train", 4, 7, "win")]
     steps = [np.tile(np.arange(14.0), (k + 2, 1)) for k in range(len(games))]
+    return games, steps
+
+
+def test_demonstrations_first_wins_with_the_shortfall_carried():
+    games, steps = _demo_games()
     # block 1 gives none (share 0), block 2 owes 2 and has 1: the shortfall moves to block 3,
     # which then gives 1 + 2; block 4 owes nothing
-    demos = select_demonstrations(games, steps, (0, 2, 2))
+    demos = select_demonstrations(games, steps, (0, 2, 2), "first", "carry")
     assert sorted(set(demos["game"])) == [3, 4, 5, 6]
     assert len(demos["action"]) == sum(k + 2 for k in (3, 4, 5, 6))
     ends = np.flatnonzero(demos["end"])
     assert list(demos["done"][ends]) == [1.0] * 4 and demos["done"].sum() == 4
     with pytest.raises(SimStudyError, match="won none"):
-        select_demonstrations([g("train", 1, 1, "loss")], steps[:1], (1,))
+        select_demonstrations([g for g in games if g["outcome"] == "loss"], steps[:1], (1,),
+                              "first")
+
+
+def test_demonstrations_as_the_original_script_a_short_block_gives_what_it_has():
+    # ExperttoDemoBufferTestFunc.py: min(k, wins) per block, no carry-over
+    games, steps = _demo_games()
+    first = select_demonstrations(games, steps, (0, 2, 2), "first", "skip")
+    assert sorted(set(first["game"])) == [3, 4, 5]
+    # the longest wins of block 3 are its games 6 and 5 (indices 6 and 5: 8 and 7 rows)
+    longest = select_demonstrations(games, steps, (0, 2, 2), "longest", "skip")
+    assert sorted(set(longest["game"])) == [3, 5, 6]
+    # random: two of block 3's three wins, reproducible from the generator, in played order
+    picks = [tuple(sorted(set(select_demonstrations(
+        games, steps, (0, 2, 2), "random", "skip", np.random.default_rng(s))["game"])))
+        for s in range(20)]
+    assert all(p[0] == 3 and len(p) == 3 and set(p[1:]) <= {4, 5, 6} for p in picks)
+    assert len(set(picks)) == 3  # every pair of block 3 is drawn for some seed
+    again = select_demonstrations(games, steps, (0, 2, 2), "random", "skip",
+                                  np.random.default_rng(7))
+    np.testing.assert_array_equal(
+        again["game"], select_demonstrations(games, steps, (0, 2, 2), "random", "skip",
+                                             np.random.default_rng(7))["game"])
+    assert list(again["game"]) == sorted(again["game"])
+    with pytest.raises(ValueError, match="needs a generator"):
+        select_demonstrations(games, steps, (0, 2, 2), "random")
 
 
 @pytest.fixture(scope="module")
@@ -183,10 +215,12 @@ def test_expert_is_the_reference_team_with_its_artefacts(smoke):
     demos = np.load(smoke / "transfer" / "demonstrations.npz", allow_pickle=False)
     wins = study.reference_games[(study.reference_games["phase"] == "train")
                                  & (study.reference_games["outcome"] == "win")]
-    # smoke: one winning training game of each of the two training blocks, in play order
-    firsts = wins.groupby("block", observed=True)["game"].min().tolist()
-    assert sorted(set(demos["game"].tolist())) == firsts
-    assert len(demos["action"]) == wins.set_index("game").loc[firsts, "steps"].sum()
+    # smoke: one winning training game (drawn at random) of each training block that has one
+    chosen_games = sorted(set(demos["game"].tolist()))
+    by_block = wins.set_index("game")["block"]
+    assert len(chosen_games) == wins["block"].nunique()
+    assert sorted(by_block.loc[chosen_games].tolist()) == sorted(set(wins["block"]))
+    assert len(demos["action"]) == wins.set_index("game").loc[chosen_games, "steps"].sum()
     ranking = (smoke / "transfer" / "initialised_agents.csv").read_text().splitlines()
     assert ranking[0] == "agent,mean_score,wins,rank,chosen" and len(ranking) == 4
     chosen = [r.split(",") for r in ranking[1:] if r.endswith("true")]
@@ -237,10 +271,20 @@ def test_presets_follow_the_studies():
     assert main.groups == follow.groups == ("NoTL", "LfD")
     assert main.condition("LfD").lfd.demo_shares == (0.8, 0.6, 0.4, 0.2, 0.1)
     assert follow.condition("LfD").lfd.demo_shares == (0.8, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1)
-    assert all(c.initialised_agent for c in main.conditions + follow.conditions)
+    # the original code: fresh agents (the initialised and the pre-trained agents were never
+    # loaded), random winning games as demonstrations, time-outs terminal; the 15 initialised
+    # agents are still ranked (Figure 5.3)
+    assert not any(c.initialised_agent for c in main.conditions + follow.conditions)
     assert main.initialised_agents == follow.initialised_agents == 15
-    lfd = main.condition("LfD").lfd
-    assert (lfd.margin_weight, lfd.nstep_weight, lfd.l2_weight) == (0.0, 0.0, 0.0)
+    for cfg in (main, follow):
+        lfd = cfg.condition("LfD").lfd
+        assert (lfd.margin_weight, lfd.nstep_weight, lfd.l2_weight) == (0.0, 0.0, 0.0)
+        assert lfd.pretrain == "none" and cfg.protocol.timeout_terminal
+        assert cfg.expert is not None
+        assert (cfg.expert.demo_selection, cfg.expert.demo_shortfall) == ("random", "skip")
+    comparison = preset("transfer-comparison")
+    assert all(c.initialised_agent for c in comparison.conditions)
+    assert comparison.condition("LfD").lfd.pretrain == "shared"
     assert ppr.groups == ("NoTL", "PPR") and ppr.protocol.batches == 7
     assert ppr.condition("PPR").ppr == PPRConfig(0.70, 0.01, None)
     assert not any(c.initialised_agent for c in ppr.conditions)
@@ -250,3 +294,42 @@ def test_presets_follow_the_studies():
     assert tuning.participant_profile == "expert" and tuning.expert is None
     for cfg in (main, follow, ppr, tuning):
         assert cfg.notes  # every preset says where it follows the text and where the code
+
+
+def test_timeouts_are_terminal_only_where_the_protocol_says():
+    from simstudy.game import TeamGame
+    from simstudy.session import Session, make_backend
+
+    base = replace(preset("smoke", backend="kinematic"), participants=2,
+                   conditions=(Condition("NoTL"),), expert=None, initialised_agents=0)
+    for terminal in (False, True):
+        cfg = replace(base, protocol=replace(base.protocol, timeout_terminal=terminal,
+                                             games_per_block=6))
+        session = Session(cfg, np.random.SeedSequence(3))
+        game = TeamGame(2, make_backend(cfg, 2), replace(cfg.game, max_steps=12))
+        session.play(game, "train", 6, 3, True, 1)
+        buf = session.agent.sac.buffer
+        rows = np.arange(buf.done.shape[1])[None, :] < buf.sizes[:, None]
+        done, end, reward = buf.done[rows], buf.end[rows], buf.reward[rows]
+        won = end.astype(bool) & (reward == cfg.game.win_reward)
+        assert end.sum() == 12 and (~won & end.astype(bool)).any()  # some games timed out
+        np.testing.assert_array_equal(done.astype(bool), end.astype(bool) if terminal else won)
+
+
+def test_a_pretrained_agent_starts_with_a_fresh_temperature():
+    from simstudy.session import Session
+
+    cfg = preset("smoke", backend="kinematic")
+    kit = transfer.prepare_transfer(cfg, seed=5)
+    assert kit is not None and kit.pretrained is not None
+    nets = kit.pretrained["LfD"]
+    assert nets["log_alpha"][0] != 0.0  # the pre-training moved the temperature
+    session = Session(cfg, np.random.SeedSequence(5), expert_policy=kit.expert_policy)
+    kit.equip(session)
+    slot = next(i for i, c in enumerate(session.conditions) if c.transfer == "lfd")
+    got = session.agent.networks(slot)
+    # the participant's agent has the pre-trained networks, and alpha = 1 (a reload in the
+    # original code kept the networks only)
+    for key in nets:
+        expected = np.zeros_like(nets[key]) if key == "log_alpha" else nets[key]
+        np.testing.assert_array_equal(got[key], expected, err_msg=key)
