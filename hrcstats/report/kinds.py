@@ -137,6 +137,38 @@ def available_kinds() -> tuple[str, ...]:
                         if not p.parent.name.startswith("_")))
 
 
+def _sections(entries: Any, defaults: dict[str, Any], problems: list[str]
+              ) -> list[SectionSpec]:
+    """The ``[[sections]]`` entries with their options checked; problems are appended."""
+    sections = []
+    for i, entry in enumerate(entries if isinstance(entries, list) else [entries], start=1):
+        if not isinstance(entry, dict) or not isinstance(entry.get("id"), str):
+            problems.append(f"[[sections]] entry {i} has no id")
+            continue
+        sid = entry["id"]
+        if sid not in SECTION_OPTIONS:
+            problems.append(
+                f"[[sections]] entry {i}: unknown section id {sid!r}; known ids are "
+                f"{', '.join(SECTION_IDS)}"
+            )
+            continue
+        where = f"[[sections]] entry {i} (id = {sid!r})"
+        texts = {k: entry.get(k, "") for k in ("title", "intro", "template")}
+        bad = [k for k, v in texts.items() if not isinstance(v, str)]
+        if bad:
+            problems.append(f"{where}: {bad[0]} must be a text")
+            continue
+        own = {k: v for k, v in entry.items() if k not in _ENTRY_KEYS}
+        try:
+            options = section_options(sid, defaults, own, where)
+        except OptionError as e:
+            problems.append(str(e))
+            continue
+        sections.append(SectionSpec(sid, texts["title"], options, texts["intro"],
+                                    texts["template"]))
+    return sections
+
+
 def load_kind(kind: str | Path) -> ReportKind:
     """Read a report kind by name or folder path, checking every option.
 
@@ -162,7 +194,10 @@ def load_kind(kind: str | Path) -> ReportKind:
             f"({', '.join(available_kinds())}) nor a folder containing report.toml"
         )
     try:
-        raw = tomllib.loads(manifest.read_text(encoding="utf-8"))
+        raw = tomllib.loads(manifest.read_text(encoding="utf-8-sig"))  # a BOM is harmless
+    except UnicodeDecodeError as e:
+        raise KindError(f"{manifest}: not UTF-8 text (at byte offset {e.start}); save it as UTF-8"
+                        ) from None
     except tomllib.TOMLDecodeError as e:
         raise KindError(f"{manifest}: not valid TOML ({e})") from None
     problems = []
@@ -178,32 +213,7 @@ def load_kind(kind: str | Path) -> ReportKind:
         options = report_options(defaults)
     except OptionError as e:
         problems.append(str(e))
-    sections = []
-    for i, entry in enumerate(raw.get("sections", []), start=1):
-        if not isinstance(entry, dict) or not isinstance(entry.get("id"), str):
-            problems.append(f"[[sections]] entry {i} has no id")
-            continue
-        sid = entry["id"]
-        if sid not in SECTION_OPTIONS:
-            problems.append(
-                f"[[sections]] entry {i}: unknown section id {sid!r}; known ids are "
-                f"{', '.join(SECTION_IDS)}"
-            )
-            continue
-        where = f"[[sections]] entry {i} (id = {sid!r})"
-        texts = {k: entry.get(k, "") for k in ("title", "intro", "template")}
-        bad = [k for k, v in texts.items() if not isinstance(v, str)]
-        if bad:
-            problems.append(f"{where}: {bad[0]} must be a text")
-            continue
-        own = {k: v for k, v in entry.items() if k not in _ENTRY_KEYS}
-        try:
-            section = section_options(sid, defaults, own, where)
-        except OptionError as e:
-            problems.append(str(e))
-            continue
-        sections.append(SectionSpec(sid, texts["title"], section, texts["intro"],
-                                    texts["template"]))
+    sections = _sections(raw.get("sections", []), defaults, problems)
     if not sections and not problems:
         problems.append("the kind lists no [[sections]]")
     if problems:

@@ -166,3 +166,13 @@ def test_reliabilities_are_the_scorings_per_occasion(tmp_path):
     assert list(got["subscale"]) == list(want["subscale"])
     pd.testing.assert_series_equal(got["alpha"], want["alpha"], rtol=1e-9)
     pd.testing.assert_series_equal(got["n"], want["n"])
+
+
+def test_a_kind_file_that_is_not_utf8_is_a_clear_error(tmp_path):
+    kind = write_kind(tmp_path / "k", '[[sections]]\nid = "overview"\n')
+    (kind / "report.toml").write_bytes('title = "Ergebnisse f\u00fcr"\n'.encode("latin-1")
+                                       + b'[[sections]]\nid = "overview"\n')
+    with pytest.raises(KindError, match=r"not UTF-8 text \(at byte offset 21\)"):
+        load_kind(kind)
+    (kind / "report.toml").write_bytes(b'\xef\xbb\xbf[[sections]]\nid = "overview"\n')
+    assert [s.id for s in load_kind(kind).sections] == ["overview"]  # a BOM is accepted
