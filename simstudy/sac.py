@@ -50,6 +50,7 @@ import torch
 from torch.optim.adam import adam as _functional_adam
 
 from simstudy.policy import Policy
+from simstudy.sharding import run_shards, shard_bounds
 
 __all__ = ["DQfDLosses", "DiscreteSAC", "ReplayBuffer", "SACConfig", "SessionStats"]
 
@@ -500,14 +501,12 @@ class DiscreteSAC:
         # [N, M + D, width]: own rows, then demonstrations
         session = _Session(torch.cat([own, demo], 1), own.shape[1], sizes.copy(),
                            demo_sizes.copy(), share, updates, chunk)
-        from simstudy.sharding import shard_bounds, train_sharded
-
         bounds = shard_bounds(self.n, self.processes if processes is None else processes,
                               self.device)
         if len(bounds) == 1:
             sums = self._run(session, on_chunk)
         else:
-            sums = train_sharded(self, bounds, session, on_chunk)
+            sums = _train_sharded(self, bounds, session, on_chunk)
         mean = (sums / min(updates, 100)).cpu().numpy()
         return SessionStats(updates, mean[0], mean[1], mean[2], mean[3])
 
@@ -797,6 +796,137 @@ class DiscreteSAC:
         self.demos.load_state(state["demos"])
         for r, s in zip(self.rngs, state["rngs"], strict=True):
             r.bit_generator.state = s
+
+
+# ------------------------------------------------------------------ process shards
+# What a shard of agents carries to a worker process and back (simstudy.sharding runs them).
+def _twin_rows(lo: int, hi: int, n: int) -> np.ndarray:
+    return np.r_[lo:hi, n + lo : n + hi]
+
+
+def _networks(model: DiscreteSAC) -> list[tuple[list[torch.Tensor], bool]]:
+    """Every trained or averaged tensor of ``model`` with whether it is twin-stacked."""
+    return [(model.actor.parameters(), False), (model.critic.parameters(), True),
+            (model.target.parameters(), True), ([model._alpha_param], False)]
+
+
+def _optimisers(model: DiscreteSAC) -> list[tuple[torch.optim.Optimizer, bool]]:
+    return [(model.actor_opt, False), (model.critic_opt, True), (model.alpha_opt, False)]
+
+
+def _denormals_flushed() -> bool:
+    """Whether this thread flushes denormal numbers to zero (``torch.set_flush_denormal``),
+    which the workers must copy: it changes results."""
+    return bool((torch.tensor([1e-310], dtype=torch.float64) * 1.0).item() == 0.0)
+
+
+def _payload(model: DiscreteSAC, lo: int, hi: int, session: _Session) -> dict[str, Any]:
+    """Everything shard ``lo .. hi - 1`` needs to train, as NumPy arrays (plain pickles)."""
+    n = model.n
+    rows = {False: np.arange(lo, hi), True: _twin_rows(lo, hi, n)}
+    opts: list[dict[str, Any] | None] = []
+    for opt, twins in _optimisers(model):
+        params = opt.param_groups[0]["params"]
+        if not opt.state:
+            opts.append(None)
+            continue
+        states = [opt.state[p] for p in params]
+        opts.append({"step": states[0]["step"].cpu().numpy(),
+                     "moments": [(s["exp_avg"][rows[twins]].cpu().numpy(),
+                                  s["exp_avg_sq"][rows[twins]].cpu().numpy())
+                                 for s in states]})
+    losses = model.losses
+    return {
+        "config": model.cfg,
+        "target_entropy": model.target_entropy[lo:hi].cpu().numpy(),
+        "losses": (losses.margin_weight[lo:hi], losses.nstep_weight[lo:hi],
+                   losses.l2_weight[lo:hi], losses.margin, losses.nstep),
+        "tensors": [[t.detach()[rows[twins]].cpu().numpy() for t in tensors]
+                    for tensors, twins in _networks(model)],
+        "optimisers": opts,
+        "rngs": [model.rngs[i].bit_generator.state for i in range(lo, hi)],
+        "session": (session.data[lo:hi].numpy(), session.m_own, session.sizes[lo:hi],
+                    session.demo_sizes[lo:hi], session.share[lo:hi], session.updates,
+                    session.chunk),
+        "flush_denormal": _denormals_flushed(),
+    }
+
+
+def _train_shard(payload: dict[str, Any], on_chunk: Callable[[int, int], None] | None = None,
+                 in_worker: bool = True) -> dict[str, Any]:
+    """Train one shard as a model of its own agents; returns its new tensors, optimiser
+    states, generator states and statistics (the worker processes' entry point)."""
+    if in_worker:
+        torch.set_flush_denormal(payload["flush_denormal"])
+    m = len(payload["rngs"])
+    model = DiscreteSAC(m, payload["config"], [np.random.default_rng(0) for _ in range(m)],
+                        payload["target_entropy"])
+    margin_w, nstep_w, l2_w, margin, nstep = payload["losses"]
+    model.losses = DQfDLosses(margin_w, nstep_w, l2_w, margin=margin, nstep=nstep)
+    with torch.no_grad():
+        for (tensors, _), arrays in zip(_networks(model), payload["tensors"], strict=True):
+            for t, a in zip(tensors, arrays, strict=True):
+                t.copy_(torch.from_numpy(a))
+    for (opt, _), saved in zip(_optimisers(model), payload["optimisers"], strict=True):
+        if saved is None:
+            continue
+        for p, (avg, avg_sq) in zip(opt.param_groups[0]["params"], saved["moments"],
+                                    strict=True):
+            opt.state[p] = {"step": torch.from_numpy(saved["step"].copy()),
+                            "exp_avg": torch.from_numpy(avg),
+                            "exp_avg_sq": torch.from_numpy(avg_sq)}
+    for r, state in zip(model.rngs, payload["rngs"], strict=True):
+        r.bit_generator.state = state
+    data, m_own, sizes, demo_sizes, share, updates, chunk = payload["session"]
+    sums = model._run(_Session(torch.from_numpy(data), m_own, sizes, demo_sizes, share,
+                               updates, chunk), on_chunk)
+    out_opts = []
+    for opt, _ in _optimisers(model):
+        states = [opt.state[p] for p in opt.param_groups[0]["params"]]
+        out_opts.append({"step": states[0]["step"].numpy(),
+                         "moments": [(s["exp_avg"].numpy(), s["exp_avg_sq"].numpy())
+                                     for s in states]})
+    return {"tensors": [[t.detach().numpy() for t in tensors] for tensors, _ in _networks(model)],
+            "optimisers": out_opts, "rngs": [r.bit_generator.state for r in model.rngs],
+            "sums": sums.numpy()}
+
+
+@torch.no_grad()
+def _absorb(model: DiscreteSAC, lo: int, hi: int, result: dict[str, Any]) -> None:
+    """Write a trained shard back into the rows ``lo .. hi - 1`` of ``model``."""
+    n = model.n
+    rows = {False: torch.arange(lo, hi), True: torch.from_numpy(_twin_rows(lo, hi, n))}
+    for (tensors, twins), arrays in zip(_networks(model), result["tensors"], strict=True):
+        for t, a in zip(tensors, arrays, strict=True):
+            t[rows[twins]] = torch.from_numpy(a).to(t.device)
+    for (opt, twins), saved in zip(_optimisers(model), result["optimisers"], strict=True):
+        params = opt.param_groups[0]["params"]
+        for p, (avg, avg_sq) in zip(params, saved["moments"], strict=True):
+            if p not in opt.state:  # the session was the model's first
+                opt.state[p] = {"step": torch.zeros((), dtype=torch.from_numpy(
+                                    saved["step"]).dtype),
+                                "exp_avg": torch.zeros_like(p, memory_format=torch.preserve_format),
+                                "exp_avg_sq": torch.zeros_like(p,
+                                                               memory_format=torch.preserve_format)}
+            state = opt.state[p]
+            state["step"].copy_(torch.from_numpy(saved["step"]))
+            state["exp_avg"][rows[twins]] = torch.from_numpy(avg).to(p.device)
+            state["exp_avg_sq"][rows[twins]] = torch.from_numpy(avg_sq).to(p.device)
+    for i, state in zip(range(lo, hi), result["rngs"], strict=True):
+        model.rngs[i].bit_generator.state = state
+
+
+def _train_sharded(model: DiscreteSAC, bounds: list[tuple[int, int]], session: _Session,
+                   on_chunk: Callable[[int, int], None] | None = None) -> torch.Tensor:
+    """One session of ``model`` with its agents split into the shards ``bounds``: shard 0 in
+    this process (which reports the progress), the others in worker processes
+    (:func:`simstudy.sharding.run_shards`); returns the ``[4, N]`` statistic sums of
+    :meth:`DiscreteSAC._run`."""
+    payloads = [_payload(model, lo, hi, session) for lo, hi in bounds]
+    results = run_shards(_train_shard, payloads, on_chunk)
+    for (lo, hi), result in zip(bounds, results, strict=True):
+        _absorb(model, lo, hi, result)
+    return torch.from_numpy(np.concatenate([r["sums"] for r in results], 1)).to(model.device)
 
 
 def _interleave_twins(rngs: list[np.random.Generator]) -> list[np.random.Generator]:
