@@ -20,7 +20,6 @@ from hrcstats.report.figures import FigureMaker
 from hrcstats.report.inputs import ReportRun, StudyInputs
 from hrcstats.report.kinds import ReportKind, SectionSpec
 from hrcstats.report.sections import SECTION_BUILDERS
-from hrcstats.report.views import Cell as Cell  # re-exported for tests/hrcstats/test_formatting
 from hrcstats.report.views import ReportContext, number_sections
 from hrcstats.study import Study
 

@@ -9,7 +9,6 @@ import pandas as pd
 import pytest
 from markupsafe import Markup
 
-from hrcstats.report.context import Cell
 from hrcstats.report.formatting import (
     MISSING,
     apa_p,
@@ -23,6 +22,7 @@ from hrcstats.report.formatting import (
     fmt_r,
     fmt_range,
 )
+from hrcstats.report.views import Cell
 
 
 @pytest.mark.parametrize(
