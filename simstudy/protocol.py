@@ -61,16 +61,44 @@ from simstudy.surveys import survey_exports
 from simstudy.transfer import TransferKit, prepare_transfer
 from simstudy.writer import StudyWriter
 
-__all__ = ["PRESETS", "STEP_FIELDS", "ProtocolConfig", "StudyConfig", "StudyRecords", "preset",
-           "run_study"]
+__all__ = ["PRESETS", "STEP_FIELDS", "ProtocolConfig", "StudyConfig", "StudyRecords",
+           "check_new_study", "finish_study", "participants_session", "preset", "run_study",
+           "start_torch"]
 
 
-def _start_torch(cfg: StudyConfig, seed: int) -> None:
+def start_torch(cfg: StudyConfig, seed: int) -> None:
+    """Set torch up for a study: its thread count, subnormals flushed, the global seed."""
     torch.set_num_threads(cfg.torch_threads)
     # Tiny gradients of saturated tanh units become subnormal floats, on which x86 CPUs are
     # many times slower (a 14,000-update session took 4x longer); flush them to zero.
     torch.set_flush_denormal(True)
     torch.manual_seed(seed)  # the only global seeding; all draws use the generators below
+
+
+def check_new_study(cfg: StudyConfig, out: Path, seed: int) -> Path:
+    """Refuse a study that cannot run into ``out`` (a finished study there, a file, other
+    files, a checkpoint of another run, a bad configuration); return the path of its
+    checkpoint, ``<out>.partial/checkpoint.npz`` (which need not exist)."""
+    if (out / "study.toml").exists():
+        raise SimStudyError(f"{out} already holds a study; choose another --out or delete it")
+    if out.exists() and not out.is_dir():
+        raise SimStudyError(f"{out} is a file; --out must name a new folder")
+    if out.is_dir() and any(out.iterdir()):
+        raise SimStudyError(f"{out} is a folder with other files in it; --out must name a new "
+                            "(or empty) folder")
+    check(cfg)
+    partial = out.with_name(out.name + ".partial")
+    checkpoint = partial / "checkpoint.npz"
+    if (partial / "checkpoint.pkl").is_file():
+        raise SimStudyError(
+            f"{partial} holds a checkpoint of an older simstudy (checkpoint.pkl, a pickle, which "
+            "simstudy no longer loads); delete it to rerun without resuming")
+    if (checkpoint.is_file()
+            and read_checkpoint_meta(checkpoint).get("fingerprint") != cfg.fingerprint(seed)):
+        raise SimStudyError(
+            f"{partial} holds a checkpoint of another configuration or seed, or of another "
+            "simstudy version; delete it or rerun with the same options")
+    return checkpoint
 
 
 def run_study(cfg: StudyConfig, out: str | os.PathLike[str], *, seed: int = 0,
@@ -100,32 +128,12 @@ def run_study(cfg: StudyConfig, out: str | os.PathLike[str], *, seed: int = 0,
         The study folder.
     """
     out = Path(out)
-    if (out / "study.toml").exists():
-        raise SimStudyError(f"{out} already holds a study; choose another --out or delete it")
-    if out.exists() and not out.is_dir():
-        raise SimStudyError(f"{out} is a file; --out must name a new folder")
-    if out.is_dir() and any(out.iterdir()):
-        raise SimStudyError(f"{out} is a folder with other files in it; --out must name a new "
-                            "(or empty) folder")
-    check(cfg)
-    partial = out.with_name(out.name + ".partial")
-    checkpoint = partial / "checkpoint.npz"
+    checkpoint = check_new_study(cfg, out, seed)
+    partial = checkpoint.parent
     fingerprint = cfg.fingerprint(seed)
-    if (partial / "checkpoint.pkl").is_file():
-        raise SimStudyError(
-            f"{partial} holds a checkpoint of an older simstudy (checkpoint.pkl, a pickle, which "
-            "simstudy no longer loads); delete it to rerun without resuming")
-    if checkpoint.is_file() and read_checkpoint_meta(checkpoint).get("fingerprint") != fingerprint:
-        raise SimStudyError(
-            f"{partial} holds a checkpoint of another configuration or seed, or of another "
-            "simstudy version; delete it or rerun with the same options")
-    _start_torch(cfg, seed)
+    start_torch(cfg, seed)
     kit = prepare_transfer(cfg, seed, progress=progress)
-    profiles = None
-    if cfg.participant_profile == "expert":
-        profiles = [cfg.expert.profile if cfg.expert else EXPERT] * cfg.participants
-    run = Session(cfg, np.random.SeedSequence(seed), profiles=profiles,
-                  expert_policy=kit.expert_policy if kit else None)
+    run = participants_session(cfg, seed, kit)
     if kit is not None:
         kit.equip(run)
     backend = make_backend(cfg, cfg.participants)
@@ -162,15 +170,33 @@ def run_study(cfg: StudyConfig, out: str | os.PathLike[str], *, seed: int = 0,
         done_now += 1
         if stop_after is not None and done_now >= stop_after and run.stage < len(todo):
             return partial
+    finish_study(out, cfg, seed, run, kit)
+    run_timing.clear()
+    run_timing.update(run.timing)
+    return out
+
+
+def participants_session(cfg: StudyConfig, seed: int, kit: TransferKit | None,
+                         shared_agents: bool = False) -> Session:
+    """The session of a study's participants (their agents not yet equipped by ``kit``;
+    ``shared_agents``: see :class:`~simstudy.session.Session`)."""
+    profiles = None
+    if cfg.participant_profile == "expert":
+        profiles = [cfg.expert.profile if cfg.expert else EXPERT] * cfg.participants
+    return Session(cfg, np.random.SeedSequence(seed), profiles=profiles,
+                   expert_policy=kit.expert_policy if kit else None, shared_agents=shared_agents)
+
+
+def finish_study(out: Path, cfg: StudyConfig, seed: int, run: Session,
+                 kit: TransferKit | None) -> None:
+    """Write the folder of a finished run (atomically) and remove its checkpoint."""
     _write_study(out, cfg, seed, run, kit)
-    checkpoint.unlink(missing_ok=True)
+    partial = out.with_name(out.name + ".partial")
+    (partial / "checkpoint.npz").unlink(missing_ok=True)
     try:
         partial.rmdir()
     except OSError:
         pass
-    run_timing.clear()
-    run_timing.update(run.timing)
-    return out
 
 
 run_timing: dict[str, float] = {}

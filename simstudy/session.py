@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import replace
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -23,7 +23,38 @@ from simstudy.humans import HumanProfile, HumanTeam, sample_profiles
 from simstudy.policy import Policy
 from simstudy.records import StudyRecords
 
-__all__ = ["Session", "familiarisation_game", "make_backend", "stages"]
+__all__ = ["AgentModel", "Session", "familiarisation_game", "make_backend", "stages"]
+
+
+class AgentModel(Protocol):
+    """What a :class:`Session` asks of its agents, slot by slot: a
+    :class:`~simstudy.agents.TeamAgents` of its own, or its slots of one shared by several
+    studies (:mod:`simstudy.batch`)."""
+
+    def sample_actions(self, obs: np.ndarray, slots: np.ndarray,
+                       rngs: list[np.random.Generator]) -> np.ndarray: ...
+
+    def add(self, slots: np.ndarray, obs: np.ndarray, action: np.ndarray, reward: np.ndarray,
+            next_obs: np.ndarray, done: np.ndarray, end: np.ndarray,
+            human_key: np.ndarray) -> None: ...
+
+    def add_demonstrations(self, slot: int, demos: dict[str, np.ndarray]) -> None: ...
+
+    def set_networks(self, slot: int, arrays: dict[str, np.ndarray]) -> None: ...
+
+    def networks(self, slot: int) -> dict[str, np.ndarray]: ...
+
+    def policy(self, slot: int, **meta: Any) -> Policy: ...
+
+    def pretrain(self, updates: int, on_chunk: Callable[[int, int], None] | None = None,
+                 ) -> dict[str, np.ndarray]: ...
+
+    def train(self, updates: int, demo_share: np.ndarray,
+              on_chunk: Callable[[int, int], None] | None = None) -> dict[str, np.ndarray]: ...
+
+    def state(self) -> dict[str, Any]: ...
+
+    def load_state(self, state: dict[str, Any]) -> None: ...
 
 
 def make_backend(cfg: StudyConfig, n: int) -> Backend:
@@ -41,12 +72,14 @@ class Session:
     Used for the participants of a study, for the expert's session and for the initialised
     agents' block (:mod:`simstudy.transfer`). ``entropy`` is the root of every random draw: the
     teams' profiles (when drawn from the population) and one set of streams per team (starts,
-    human, actions, agent, PPR).
+    human, actions, agent, PPR). ``shared_agents=True`` leaves :attr:`agent` to the caller,
+    who builds one model for several sessions from their :attr:`sac_rngs` and
+    :attr:`entropy_targets` (:mod:`simstudy.batch`).
     """
 
     def __init__(self, cfg: StudyConfig, entropy: np.random.SeedSequence,
                  profiles: list[HumanProfile] | None = None, ids: list[str] | None = None,
-                 expert_policy: Policy | None = None) -> None:
+                 expert_policy: Policy | None = None, shared_agents: bool = False) -> None:
         self.cfg = cfg
         n = cfg.participants
         population, *people = entropy.spawn(n + 1)
@@ -54,7 +87,8 @@ class Session:
         self.start_rngs = [np.random.default_rng(s[0]) for s in streams]
         self.human_rngs = [np.random.default_rng(s[1]) for s in streams]
         self.action_rngs = [np.random.default_rng(s[2]) for s in streams]
-        sac_rngs = [np.random.default_rng(s[3]) for s in streams]
+        self.sac_rngs = [np.random.default_rng(s[3]) for s in streams]
+        """the agents' generators (initial weights, replay sampling)"""
         self.ppr_rngs = [np.random.default_rng(s[4]) for s in streams]
         if profiles is None:
             profiles = sample_profiles(n, np.random.default_rng(population))
@@ -64,10 +98,13 @@ class Session:
         self.records = StudyRecords.empty(ids or [f"S{i + 1:0{width}d}" for i in range(n)],
                                           groups, profiles)
         self.humans = HumanTeam(profiles, cfg.game.goal[1], cfg.game.human_acceleration)
-        entropy_targets = np.array([cfg.sac.entropy_target if c.target_entropy is None
-                                    else c.target_entropy for c in self.conditions])
-        self.agent = TeamAgents(self.conditions, cfg.sac, sac_rngs, entropy_targets,
-                                device=cfg.device)
+        self.entropy_targets = np.array([cfg.sac.entropy_target if c.target_entropy is None
+                                         else c.target_entropy for c in self.conditions])
+        """the agents' target entropies (nats)"""
+        self.agent: AgentModel
+        if not shared_agents:
+            self.agent = TeamAgents(self.conditions, cfg.sac, self.sac_rngs,
+                                    self.entropy_targets, device=cfg.device)
         self.expert_policy = expert_policy
         self.test_count = 0
         self.train_games = np.zeros(n, np.int64)  # training games played (PPR's schedule)
@@ -199,42 +236,77 @@ class Session:
         if phase == "test":
             self.test_count += n_games
 
-    def train(self, session: int, on_chunk: Callable[[int, int], None] | None = None) -> None:
-        """The offline session ``session`` of every agent (LfD: with its demonstration share)."""
-        share = np.array([c.lfd.demo_shares[session - 1] if c.transfer == "lfd" else 0.0
+    def offline_request(self, kind: str, b: int) -> tuple[str, int, np.ndarray] | None:
+        """What the offline part of stage ``(kind, b)`` asks of the agents: ``("pretrain",
+        updates, shares)`` for stage 1 of the AMAC agents at the start, ``("train", updates,
+        shares)`` for the offline session of batch ``b`` (``shares``: each slot's
+        demonstration share, LfD's), ``None`` when the stage has none."""
+        if kind == "start":
+            amac = [c.amac.pretrain_updates for c in self.conditions if c.transfer == "amac"]
+            if not amac:
+                return None
+            return "pretrain", amac[0], np.zeros(self.cfg.participants)
+        share = np.array([c.lfd.demo_shares[b - 1] if c.transfer == "lfd" else 0.0
                           for c in self.conditions])
+        return "train", self.cfg.protocol.updates_per_session, share
+
+    def offline(self, kind: str, b: int,
+                on_chunk: Callable[[int, int], None] | None = None) -> None:
+        """The offline part of stage ``(kind, b)`` (:meth:`offline_request`): stage 1 of the
+        AMAC agents, or the offline session ``b`` of every agent (LfD: with its demonstration
+        share), its statistics recorded per participant."""
+        request = self.offline_request(kind, b)
+        if request is None:
+            return
+        what, updates, share = request
         t0 = time.perf_counter()
-        updates = self.cfg.protocol.updates_per_session
+        if what == "pretrain":
+            self.imitation = self.agent.pretrain(updates, on_chunk=on_chunk)
+            self.timing["training"] += time.perf_counter() - t0
+            return
         stats = self.agent.train(updates, demo_share=share, on_chunk=on_chunk)
         self.timing["training"] += time.perf_counter() - t0
         for i in range(self.cfg.participants):
             self.records.sessions[i].append({
-                "session": session, "updates": updates if updates > 0 else 0,
+                "session": b, "updates": updates if updates > 0 else 0,
                 **{f: float(stats[f][i]) for f in SESSION_FIELDS},
                 "demo_share": float(share[i]), "t_start": float(self.clock[i]),
             })
             self.clock[i] += self.cfg.protocol.rest_s
 
-    def run_stage(self, kind: str, b: int, game: TeamGame, fam_game: TeamGame,
-                  on_chunk: Callable[[int, int], None] | None = None) -> str:
-        """Play one checkpointed stage; return its description."""
+    def play_before_offline(self, kind: str, b: int, game: TeamGame,
+                            fam_game: TeamGame) -> None:
+        """The games of stage ``(kind, b)`` before its offline part: familiarisation and
+        baseline at the start, the training games of batch ``b``."""
         p = self.cfg.protocol
-        initialised = np.array([c.initialised_agent for c in self.conditions])
         if kind == "start":
             if p.familiarisation_games:
                 self.play(fam_game, "familiarisation", p.familiarisation_games, 1, True, 1,
                           agent=False)
             self.play(game, "test", p.games_per_block, 2, True, 1)
-            amac = [c.amac.pretrain_updates for c in self.conditions if c.transfer == "amac"]
-            if amac:  # stage 1 of the AMAC agents, before their first training block
-                self.imitation = self.agent.pretrain(amac[0], on_chunk=on_chunk)
-            return "familiarisation and baseline"
+            return
+        initialised = np.array([c.initialised_agent for c in self.conditions])
         random_agent = (self.test_count <= p.random_agent_until_test_games) & ~initialised
         self.play(game, "train", p.games_per_block, 2 * b + 1, random_agent, b)
-        self.train(b, on_chunk=on_chunk)
+
+    def play_after_offline(self, kind: str, b: int, game: TeamGame) -> str:
+        """The games of stage ``(kind, b)`` after its offline part (the test games of batch
+        ``b``); return the stage's description."""
+        p = self.cfg.protocol
+        if kind == "start":
+            return "familiarisation and baseline"
+        initialised = np.array([c.initialised_agent for c in self.conditions])
         self.play(game, "test", p.games_per_block, 2 * b + 2,
                   (self.test_count < p.random_agent_until_test_games) & ~initialised, b + 1)
         return f"batch {b} of {p.batches}"
+
+    def run_stage(self, kind: str, b: int, game: TeamGame, fam_game: TeamGame,
+                  on_chunk: Callable[[int, int], None] | None = None) -> str:
+        """Play one checkpointed stage; return its description. The three parts are apart
+        so that :mod:`simstudy.batch` can run the offline parts of several sessions as one."""
+        self.play_before_offline(kind, b, game, fam_game)
+        self.offline(kind, b, on_chunk=on_chunk)
+        return self.play_after_offline(kind, b, game)
 
 
 def stages(cfg: StudyConfig) -> list[tuple[str, int]]:
