@@ -37,6 +37,7 @@ from __future__ import annotations
 import os
 import shutil
 import tempfile
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -77,12 +78,13 @@ class _Team:
     reference: bool = False
 
 
-def _teams(per_group: int, reference: bool, rng: np.random.Generator) -> list[_Team]:
-    """No-TL participants first, then TL, then the expert."""
+def _teams(ids: Sequence[str], reference: bool, rng: np.random.Generator) -> list[_Team]:
+    """No-TL participants first (the first half of ``ids``), then TL, then the expert."""
     teams = []
+    per_group = len(ids) // 2
     for g, (group, suffix) in enumerate((("NoTL", "no_TL"), ("TL", "LfD_TL"))):
         for k in range(per_group):
-            pid = f"P{g * per_group + k + 1:02d}"
+            pid = ids[g * per_group + k]
             teams.append(_Team(pid, group, f"70K_every10_uniform_200ms_{pid}_{suffix}_1",
                                float(rng.normal(0.0, 0.5))))
     if reference:
@@ -242,10 +244,27 @@ def _write_csv(path: Path, header: tuple[str, ...], rows: np.ndarray) -> None:
     path.write_text("\n".join(lines) + "\n", encoding="ascii")
 
 
+def _participant_ids(ids: Sequence[str], per_group: int, reference: bool) -> tuple[str, ...]:
+    """The participants' codes: ``ids``, checked, or ``P01``, ``P02`` ..."""
+    if not ids:
+        return tuple(f"P{n:02d}" for n in range(1, 2 * per_group + 1))
+    ids = tuple(ids)
+    if len(ids) != 2 * per_group:
+        raise ValueError(f"participant_ids lists {len(ids)} codes; participants_per_group = "
+                         f"{per_group} needs {2 * per_group} (No TL's, then TL's)")
+    reserved = {"expert"} if reference else set()
+    if len(set(ids)) != len(ids) or reserved & set(ids) or not all(ids):
+        raise ValueError("participant_ids must be unique non-empty codes"
+                         f"{' other than expert (the reference team)' if reserved else ''}, "
+                         f"got {list(ids)}")
+    return ids
+
+
 def make_example_study(out: str | os.PathLike[str], *, seed: int = 7, games_per_block: int = 10,
                        training_sessions: int = 5, participants_per_group: int = 8,
                        surveys: bool = True, reference: bool = True,
-                       title: str = "Example study (synthetic)") -> Path:
+                       title: str = "Example study (synthetic)",
+                       participant_ids: Sequence[str] = ()) -> Path:
     """Write the synthetic example study folder ``out`` (replacing an earlier one atomically).
 
     Parameters
@@ -267,6 +286,10 @@ def make_example_study(out: str | os.PathLike[str], *, seed: int = 7, games_per_
         Also write the expert's run as a ``[[reference]]`` team.
     title
         The study's title.
+    participant_ids
+        The participants' codes, the No-TL group's first, then the TL group's
+        (``2 * participants_per_group`` unique codes; default ``P01``, ``P02`` ...). The codes
+        do not change the games drawn.
 
     Returns
     -------
@@ -278,8 +301,9 @@ def make_example_study(out: str | os.PathLike[str], *, seed: int = 7, games_per_
     The statistical model of the games is described in the module docstring.
     """
     out = Path(out)
+    ids = _participant_ids(participant_ids, participants_per_group, reference)
     rng = np.random.default_rng(seed)
-    teams = _teams(participants_per_group, reference, rng)
+    teams = _teams(ids, reference, rng)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent if out.parent.exists()
                                 else None))
     try:

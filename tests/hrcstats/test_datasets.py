@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import filecmp
 
+import pandas as pd
+import pytest
+
 from hrcstats import load_study
 from hrcstats.datasets import make_example_study
 
@@ -78,3 +81,27 @@ def test_the_generator_draws_learning_curves_that_obey_the_rules(tmp_path):
             <= 0.01).all()
     (x0, x1), (y0, y1) = study.design.workspace
     assert steps["x"].between(x0, x1).all() and steps["y"].between(y0, y1).all()
+
+
+def test_participant_codes_name_the_teams_without_changing_the_games(tmp_path):
+    small = {"games_per_block": 2, "training_sessions": 1, "participants_per_group": 2,
+             "surveys": False}
+    default = load_study(make_example_study(tmp_path / "p", **small))
+    named = load_study(make_example_study(tmp_path / "n", participant_ids=["N1", "N2", "T1",
+                                                                           "T2"], **small))
+    assert [(p.id, p.group) for p in named.participants] == [
+        ("N1", "NoTL"), ("N2", "NoTL"), ("T1", "TL"), ("T2", "TL")]
+    assert [p.id for p in default.participants] == ["P01", "P02", "P03", "P04"]
+    renamed = dict(zip(["P01", "P02", "P03", "P04"], ["N1", "N2", "T1", "T2"], strict=True))
+    want = default.games.assign(participant=default.games["participant"].astype(str)
+                                .map(renamed))
+    pd.testing.assert_frame_equal(named.games.drop(columns="participant"),
+                                  want.drop(columns="participant"))
+    assert named.games["participant"].astype(str).tolist() == want["participant"].tolist()
+    with pytest.raises(ValueError, match="lists 3 codes; participants_per_group = 2 needs 4"):
+        make_example_study(tmp_path / "x", participant_ids=["A", "B", "C"], **small)
+    with pytest.raises(ValueError, match="other than expert"):
+        make_example_study(tmp_path / "x", participant_ids=["A", "B", "C", "expert"], **small)
+    with pytest.raises(ValueError, match="unique non-empty codes"):
+        make_example_study(tmp_path / "x", participant_ids=["A", "A", "C", "D"], **small)
+    assert not (tmp_path / "x").exists()

@@ -5,6 +5,7 @@ Every report here runs the real statistics engine (hrcstats.stats), bootstrap te
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import sys
 from pathlib import Path
@@ -19,6 +20,7 @@ from _report_support import write_tiny_study, write_tiny_surveys
 
 from hrcstats import load_study
 from hrcstats.cli import app
+from hrcstats.manifest import Manifest
 from hrcstats.report import KindError, ReportError, available_kinds, build_report, load_kind
 from hrcstats.stats import robust_mixed_anova
 
@@ -362,9 +364,9 @@ def test_heatmaps_take_the_goal_and_the_workspace_from_the_study(tmp_path, monke
     from hrcstats.measures import occupancy
 
     study = write_tiny_study(tmp_path / "s", per_group=2, blocks=2, reference=False)
-    manifest = study / "study.toml"
-    manifest.write_text(manifest.read_text().replace(
-        "[design]\n", "[design]\ngoal = [-0.3, 0.2]\nworkspace = [[-0.4, -0.15], [0.15, 0.35]]\n"))
+    manifest = Manifest.read(study)
+    dataclasses.replace(manifest, design=dataclasses.replace(
+        manifest.design, goal=(-0.3, 0.2), workspace=((-0.4, -0.15), (0.15, 0.35)))).write(study)
     workspaces = []
 
     def spy(steps, **kwargs):

@@ -18,7 +18,7 @@ import pandas as pd
 import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
-from _report_support import write_tiny_study
+from _report_support import add_surveys, write_tiny_study
 from test_forms import (
     GAAIS_FORM,
     GAAIS_NEGATIVE,
@@ -29,6 +29,7 @@ from test_forms import (
 )
 
 from hrcstats import load_study
+from hrcstats.manifest import Survey
 from hrcstats.report import build_report
 
 STUDY_IDS = ["N1", "N2", "N3", "N4", "T1", "T2", "T3", "T4"]
@@ -62,9 +63,7 @@ def built(tmp_path_factory):
     rows = rows_first + rows  # T3 answers first in row 2, again in row 8
     (root / "surveys").mkdir()
     _write_csv(root / "surveys" / "q1.csv", header, rows)
-    manifest = root / "study.toml"
-    manifest.write_text(manifest.read_text() + '\n[[surveys]]\nfile = "surveys/q1.csv"\n'
-                        'form = "thesis-q1"\n', encoding="utf-8")
+    add_surveys(root, Survey("surveys/q1.csv", {"form": "thesis-q1"}))
     study = load_study(root)
     index = build_report(study, out_dir=root / "report")
     return index, study, scored
