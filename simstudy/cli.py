@@ -105,7 +105,8 @@ def sweep(
     out: Annotated[Path, typer.Option(help="The sweep's folder: studies/, results.csv. An "
                                       "existing one is resumed.")],
     grid: Annotated[Path | None, typer.Option(help="Grid file (TOML: presets, seeds, "
-                                              "per_group, backends).")] = None,
+                                              "per_group, backends, studies_per_task).")
+                    ] = None,
     preset: Annotated[str | None, typer.Option(
         help=f"Presets, e.g. smoke,thesis-main (simstudy presets lists them). {_GRID_HELP}")
     ] = None,
@@ -123,13 +124,20 @@ def sweep(
              "cluster.")] = None,
     retries: Annotated[int, typer.Option(
         help="Runs of a task after its worker died or it failed unexpectedly.")] = 2,
+    studies_per_task: Annotated[int | None, typer.Option(
+        help="Studies of one preset and backend (differing in seed and participants) that "
+             "one task simulates in lockstep, their agents trained as one batched model: "
+             "the same results, bit for bit, faster where training dominates small studies; "
+             "a batch keeps no checkpoints (default 1: one study per task). Overrides the "
+             "grid file's studies_per_task.")] = None,
 ) -> None:
     """Simulate a grid of studies (presets x backends x participants per group x seeds) on
     dask.distributed and write one results table. Rerunning resumes.
 
-    Example: simstudy sweep --preset smoke --seeds 0-19 --out sweep/
+    Example: simstudy sweep --preset smoke --seeds 0-19 --studies-per-task 4 --out sweep/
     """
-    _guarded(_sweep, out, grid, preset, seeds, per_group, backend, workers, scheduler, retries)
+    _guarded(_sweep, out, grid, preset, seeds, per_group, backend, workers, scheduler, retries,
+             studies_per_task)
 
 
 def _names(text: str) -> tuple[str, ...]:
@@ -137,7 +145,7 @@ def _names(text: str) -> tuple[str, ...]:
 
 
 def _grid(grid: Path | None, preset: str | None, seeds: str | None, per_group: str | None,
-          backend: str | None) -> Any:
+          backend: str | None, studies_per_task: int | None) -> Any:
     from simstudy.sweep import SweepGrid, parse_ints
 
     base = SweepGrid.from_toml(grid) if grid is not None else None
@@ -151,6 +159,8 @@ def _grid(grid: Path | None, preset: str | None, seeds: str | None, per_group: s
         (base.per_group if base else (None,)),
         backends=_names(backend) if backend is not None else  # type: ignore[arg-type]
         (base.backends if base else ("kinematic",)),
+        studies_per_task=studies_per_task if studies_per_task is not None else
+        (base.studies_per_task if base else 1),
     )
 
 
@@ -193,6 +203,9 @@ def _run_sweep(grid: Any, out: Path, workers: int | None, scheduler: str | None,
             "--backend mujoco simulates the UR3)") if grid.backends == ("kinematic",) else ""
     count = "1 study" if len(tasks) == 1 else f"{len(tasks)} studies"
     header = f"{count} on {where}; physics: {physics}{note}"
+    if grid.studies_per_task > 1:
+        header += (f"; up to {grid.studies_per_task} studies of one preset and backend per task, "
+                   "their agents trained as one batched model")
     with Progress(TextColumn("{task.description}"), BarColumn(), MofNCompleteColumn(),
                   TimeElapsedColumn()) as bar:
         result = run_sweep(grid, out, scheduler=scheduler, workers=workers, retries=retries,
@@ -202,9 +215,9 @@ def _run_sweep(grid: Any, out: Path, workers: int | None, scheduler: str | None,
 
 def _sweep(out: Path, grid: Path | None, preset: str | None, seeds: str | None,
            per_group: str | None, backend: str | None, workers: int | None,
-           scheduler: str | None, retries: int) -> None:
-    result = _run_sweep(_grid(grid, preset, seeds, per_group, backend), out, workers,
-                        scheduler, retries)
+           scheduler: str | None, retries: int, studies_per_task: int | None) -> None:
+    result = _run_sweep(_grid(grid, preset, seeds, per_group, backend, studies_per_task), out,
+                        workers, scheduler, retries)
     t = result.tasks
     count = t["status"].value_counts()
     typer.echo(f"wrote {result.path}: {len(t)} studies, {count.get('simulated', 0)} simulated, "

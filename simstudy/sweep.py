@@ -32,6 +32,19 @@ Failures
     ``retries``). A study whose options are invalid, or whose folder cannot be read back, fails
     at once with its one-line error; it is listed with status ``failed`` in ``results.csv``
     while the other tasks go on.
+Batches
+    With ``studies_per_task = K`` (``--studies-per-task K``) a task runs up to K studies that
+    are still to be simulated and differ only in seed and participants (same preset and
+    backend; :func:`simstudy.batch.batch_key`) in lockstep, their agents trained as one
+    batched model (:func:`simstudy.batch.run_studies`). Every study folder, and so
+    ``results.csv``, is byte for byte what K = 1 writes; a batched model is cheaper per agent
+    than several small ones, so this helps where training dominates and studies are small
+    (a few participants each). A batch keeps no checkpoints: a worker that dies mid-batch
+    makes the task rerun the batch from its start. Finished studies and studies with a
+    checkpoint to resume run as tasks of their own. A study of a batch that cannot start fails
+    with its error while the others go on; should the batch itself fail, its studies run
+    again one by one, each with its own result or error. A batched study's ``seconds`` are
+    its share of the batch's time.
 Physics
     Sweeps use the kinematic backend by default (the exact 125 Hz command loop of the game
     without the arm, which the MuJoCo UR3 follows to 0.3 mm; see
@@ -80,7 +93,7 @@ import time
 import tomllib
 import uuid
 from collections.abc import Callable, Sequence
-from contextlib import contextmanager
+from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
 from itertools import product
 from pathlib import Path
@@ -213,9 +226,17 @@ class SweepGrid:
     """participants per group; ``None`` keeps each preset's own number"""
     backends: tuple[Backend, ...] = ("kinematic",)
     """physics backends (the kinematic one by default)"""
+    studies_per_task: int = 1
+    """studies of one configuration (differing only in seed and participants) that one task
+    runs in lockstep with their agents trained as one batched model (:mod:`simstudy.batch`);
+    the results are the same bits for any value"""
 
     def __post_init__(self) -> None:
         from simstudy.protocol import PRESETS
+
+        k = self.studies_per_task
+        if isinstance(k, bool) or not isinstance(k, int) or k < 1:
+            raise SimStudyError(f"studies per task must be a whole number >= 1, got {k!r}")
 
         for name, values in (("presets", self.presets), ("seeds", self.seeds),
                              ("per_group", self.per_group), ("backends", self.backends)):
@@ -253,6 +274,7 @@ class SweepGrid:
             seeds = "0-19"              # or a list: [0, 1, 2]
             per_group = [4, 8]          # participants per group (default: each preset's own)
             backends = ["kinematic"]    # or ["mujoco"], or both
+            studies_per_task = 4        # batch up to 4 studies per task (default 1)
         """
         path = Path(path)
         try:
@@ -261,7 +283,7 @@ class SweepGrid:
             raise SimStudyError(f"grid file {path} does not exist") from None
         except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError) as e:
             raise SimStudyError(f"grid file {path} cannot be read: {e}") from None
-        known = {"presets", "seeds", "per_group", "backends"}
+        known = {"presets", "seeds", "per_group", "backends", "studies_per_task"}
         extra = sorted(set(data) - known)
         if extra:
             raise SimStudyError(f"grid file {path}: unknown key {extra[0]!r}; the keys are "
@@ -290,9 +312,13 @@ class SweepGrid:
                                     f"or a string like \"0-19\", got {v!r}")
             return tuple(v)
 
+        k = data.get("studies_per_task", 1)
+        if isinstance(k, bool) or not isinstance(k, int):
+            raise SimStudyError(f"grid file {path}: studies_per_task must be a whole number, "
+                                f"got {k!r}")
         return cls(presets=strings("presets", ()), seeds=ints("seeds", (0,)),
                    per_group=ints("per_group", (None,)),
-                   backends=strings("backends", ("kinematic",)))
+                   backends=strings("backends", ("kinematic",)), studies_per_task=k)
 
     def to_toml(self) -> str:
         """The grid as a grid file (what :meth:`from_toml` reads)."""
@@ -305,6 +331,8 @@ class SweepGrid:
         if self.per_group != (None,):
             lines.append(f"per_group = {q(self.per_group)}")
         lines.append(f"backends = {q(self.backends)}")
+        if self.studies_per_task != 1:
+            lines.append(f"studies_per_task = {self.studies_per_task}")
         return "\n".join(lines) + "\n"
 
 
@@ -446,34 +474,131 @@ def _study_lock(locks: Path, name: str) -> Iterator[None]:
             fcntl.flock(f, fcntl.LOCK_UN)
 
 
-def _run_task(task: StudyTask, out: str) -> dict[str, Any]:
-    """Simulate one study unless it is finished, and summarise it (runs on a worker)."""
+def _simulate(task: StudyTask, root: Path) -> tuple[str, float]:
+    """Simulate one study unless it is finished (the caller holds its lock); its status
+    (``skipped``, ``resumed``, ``simulated``) and the seconds spent simulating."""
     from simstudy.protocol import run_study
 
+    cfg = task.config()
+    folder = root / "studies" / task.name
+    partial = folder.with_name(folder.name + ".partial")
+    if (folder / "study.toml").is_file():
+        # killed after the folder was written, before its checkpoint was removed
+        shutil.rmtree(partial, ignore_errors=True)
+        return "skipped", 0.0
+    status = "resumed" if partial.is_dir() else "simulated"
+    t0 = time.perf_counter()
+    run_study(cfg, folder, seed=task.seed)
+    return status, time.perf_counter() - t0
+
+
+def _failed(error: str) -> dict[str, Any]:
+    return {"status": "failed", "error": error, "rows": None, "seconds": math.nan,
+            "simulation_seconds": math.nan, "batch_size": 1}
+
+
+def _run_task(task: StudyTask, out: str) -> dict[str, Any]:
+    """Simulate one study unless it is finished, and summarise it (runs on a worker)."""
     start = time.perf_counter()
     root = Path(out)
-    studies = root / "studies"
-    status = "skipped"
-    simulation = 0.0
     try:
-        cfg = task.config()
-        folder = studies / task.name
         with _study_lock(root / ".locks", task.name):
-            partial = folder.with_name(folder.name + ".partial")
-            if (folder / "study.toml").is_file():
-                # killed after the folder was written, before its checkpoint was removed
-                shutil.rmtree(partial, ignore_errors=True)
-            else:
-                status = "resumed" if partial.is_dir() else "simulated"
-                t0 = time.perf_counter()
-                run_study(cfg, folder, seed=task.seed)
-                simulation = time.perf_counter() - t0
-        rows = summarise_study(folder)
+            status, simulation = _simulate(task, root)
+        rows = summarise_study(root / "studies" / task.name)
     except (SimStudyError, HrcStatsError) as e:
-        return {"status": "failed", "error": _one_line(e), "rows": None,
-                "seconds": time.perf_counter() - start, "simulation_seconds": math.nan}
+        return {**_failed(_one_line(e)), "seconds": time.perf_counter() - start}
     return {"status": status, "error": "", "rows": rows, "seconds": time.perf_counter() - start,
-            "simulation_seconds": simulation}
+            "simulation_seconds": simulation, "batch_size": 1}
+
+
+def _run_batch(tasks: Sequence[StudyTask], out: str) -> list[dict[str, Any]]:
+    """Simulate several studies of one configuration as one batch (:mod:`simstudy.batch`),
+    and summarise each (runs on a worker).
+
+    A study that cannot start (its folder holds other files, ...) fails with its error and
+    the others go on; one already finished, or with a checkpoint to resume, runs alone.
+    Should the batch itself fail, its studies run again one by one, so that each gets its
+    own result or its own error (an unexpected error of a study then fails that study, not
+    the task: dask's retries are for workers that die).
+    """
+    from simstudy.batch import BatchStudy, run_studies
+    from simstudy.protocol import check_new_study
+
+    root = Path(out)
+    studies = root / "studies"
+    infos: dict[int, dict[str, Any]] = {}
+    shares: dict[int, float] = {}
+    with ExitStack() as locks:
+        for name in sorted({t.name for t in tasks}):  # one order: no deadlock between tasks
+            locks.enter_context(_study_lock(root / ".locks", name))
+        together = []
+        for i, task in enumerate(tasks):
+            folder = studies / task.name
+            if ((folder / "study.toml").is_file()
+                    or folder.with_name(folder.name + ".partial").is_dir()):
+                continue  # alone, below
+            try:
+                check_new_study(task.config(), folder, task.seed)
+            except SimStudyError as e:
+                infos[i] = _failed(_one_line(e))
+                continue
+            together.append(i)
+        if len(together) > 1:
+            t0 = time.perf_counter()
+            try:
+                run_studies([BatchStudy(tasks[i].config(), studies / tasks[i].name,
+                                        tasks[i].seed) for i in together])
+            except Exception:  # the studies run again one by one below
+                pass
+            else:
+                for i in together:  # each study's share of the batch
+                    shares[i] = (time.perf_counter() - t0) / len(together)
+        for i, task in enumerate(tasks):
+            if i in infos:
+                continue
+            start = time.perf_counter()
+            try:
+                if i in shares:
+                    status, simulation = "simulated", shares[i]
+                else:
+                    status, simulation = _simulate(task, root)
+                    if i in together and status == "skipped":  # the batch wrote it, then failed
+                        status = "simulated"
+                rows = summarise_study(studies / task.name)
+            except (SimStudyError, HrcStatsError) as e:
+                infos[i] = _failed(_one_line(e))
+            except Exception as e:
+                infos[i] = _failed(f"{type(e).__name__}: {_one_line(e)}")
+            else:
+                infos[i] = {"status": status, "error": "", "rows": rows,
+                            "seconds": simulation + time.perf_counter() - start,
+                            "simulation_seconds": simulation,
+                            "batch_size": len(together) if i in shares else 1}
+    return [infos[i] for i in range(len(tasks))]
+
+
+def _task_groups(tasks: Sequence[StudyTask], configs: Sequence[StudyConfig], k: int,
+                 studies: Path) -> list[list[int]]:
+    """The sweep's tasks as lists of grid indices: the studies still to simulate from scratch,
+    up to ``k`` of one configuration (:func:`simstudy.batch.batch_key`) per task in the grid's
+    order; every other study (finished, or a checkpoint to resume) a task of its own."""
+    from simstudy.batch import batch_key
+
+    groups: list[list[int]] = []
+    filling: dict[str, list[int]] = {}
+    for i, (task, cfg) in enumerate(zip(tasks, configs, strict=True)):
+        folder = studies / task.name
+        if k == 1 or (folder / "study.toml").is_file() or folder.with_name(
+                folder.name + ".partial").is_dir():
+            groups.append([i])
+            continue
+        key = batch_key(cfg)
+        group = filling.get(key)
+        if group is None or len(group) == k:
+            group = filling[key] = []
+            groups.append(group)
+        group.append(i)
+    return groups
 
 
 # --------------------------------------------------------------------------------------------
@@ -494,8 +619,10 @@ class SweepResult:
         One row per study: ``study, status`` (``simulated``, ``resumed``, ``skipped``: already
         finished, or ``failed``), ``error`` (the one-line error of a failed study),
         ``seconds`` (the task's time on its worker, reading the study back included) and
-        ``simulation_seconds`` (the part spent in :func:`~simstudy.protocol.run_study`; 0 for a
-        finished study). Times are not deterministic, so they are not in ``results.csv``.
+        ``simulation_seconds`` (the part spent in :func:`~simstudy.protocol.run_study`, or the
+        study's share of its batch's :func:`~simstudy.batch.run_studies`; 0 for a finished
+        study) and ``batch_size`` (the studies simulated together with it as one batch, itself
+        included; 1: alone). Times are not deterministic, so they are not in ``results.csv``.
     path
         ``results.csv``.
     """
@@ -512,16 +639,18 @@ class SweepResult:
 
     def projected_seconds(self, workers: int) -> float:
         """Wall time the studies simulated from scratch in this run would take on ``workers``
-        workers: ceil(studies / workers) rounds of their mean time on a worker.
+        workers: ceil(tasks / workers) rounds of their mean time on a worker (a task: a study,
+        or a batch of ``batch_size`` studies).
 
-        The studies are independent tasks, so this ignores only the cluster's start-up and
-        scheduling, and assumes workers as fast as this run's. NaN when no study was simulated
-        from scratch (finished and resumed studies do not show a study's full cost).
+        The tasks are independent, so this ignores only the cluster's start-up and scheduling,
+        and assumes workers as fast as this run's. NaN when no study was simulated from
+        scratch (finished and resumed studies do not show a study's full cost).
         """
-        seconds = self.tasks.loc[self.tasks["status"] == "simulated", "seconds"]
-        if seconds.empty:
+        new = self.tasks[self.tasks["status"] == "simulated"]
+        if new.empty:
             return math.nan
-        return math.ceil(len(seconds) / workers) * float(seconds.mean())
+        tasks = round(float((1.0 / new["batch_size"]).sum()))
+        return math.ceil(tasks / workers) * float(new["seconds"].sum()) / tasks
 
 
 def default_workers() -> int:
@@ -656,24 +785,35 @@ def run_sweep(
                                     f"{_one_line(e)}") from None
         if progress is not None:
             progress(0, len(tasks), "", "")
+        where = str(out.resolve())
         with client:
-            futures = {client.submit(_run_task, task, str(out.resolve()), retries=retries,
-                                     key=f"simstudy-{task.name}-{uuid.uuid4().hex[:8]}"): i
-                       for i, task in enumerate(tasks)}
+            futures: dict[Any, list[int]] = {}
+            for group in _task_groups(tasks, configs, grid.studies_per_task, out / "studies"):
+                first = tasks[group[0]]
+                future: Any
+                if len(group) == 1:
+                    future = client.submit(_run_task, first, where, retries=retries,
+                                           key=f"simstudy-{first.name}-{uuid.uuid4().hex[:8]}")
+                else:
+                    future = client.submit(_run_batch, [tasks[i] for i in group], where,
+                                           retries=retries, key=f"simstudy-batch-{first.name}-"
+                                           f"{len(group)}-{uuid.uuid4().hex[:8]}")
+                futures[future] = group
             for future in as_completed(futures):
-                i = futures[future]
+                group = futures[future]
                 if future.status == "error":
                     exc = future.exception()
                     assert exc is not None
-                    info: dict[str, Any] = {"status": "failed", "rows": None,
-                                            "seconds": math.nan, "simulation_seconds": math.nan,
-                            "error": f"{type(exc).__name__}: {_one_line(exc)}"}
+                    infos = [_failed(f"{type(exc).__name__}: {_one_line(exc)}")] * len(group)
                 else:
-                    info = future.result()
-                done[i] = info
+                    infos = [future.result()] if len(group) == 1 else future.result()
+                for i, info in zip(group, infos, strict=True):
+                    done[i] = info
                 write_atomic(results_path, _csv(_table(tasks, configs, done)))
                 if progress is not None:
-                    progress(len(done), len(tasks), names[i], str(info["status"]))
+                    for k, (i, info) in enumerate(zip(group, infos, strict=True)):
+                        progress(len(done) - len(group) + k + 1, len(tasks), names[i],
+                                 str(info["status"]))
     finally:
         if cluster is not None:
             cluster.close()
@@ -683,6 +823,7 @@ def run_sweep(
                             "error": [done[i]["error"] for i in range(len(tasks))],
                             "seconds": [done[i]["seconds"] for i in range(len(tasks))],
                             "simulation_seconds": [done[i]["simulation_seconds"]
-                                                   for i in range(len(tasks))]})
+                                                   for i in range(len(tasks))],
+                            "batch_size": [done[i]["batch_size"] for i in range(len(tasks))]})
     failed = tuple(n for n, s in zip(names, summary["status"], strict=True) if s == "failed")
     return SweepResult(results=results, tasks=summary, path=results_path, failed=failed)

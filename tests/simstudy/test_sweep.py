@@ -284,3 +284,114 @@ def test_run_sweep_rejects_bad_options(tmp_path):
 def test_study_task_of_an_unknown_preset_says_which_exist():
     with pytest.raises(SimStudyError, match="unknown preset"):
         StudyTask("nope", "kinematic", None, 0).config()
+
+
+# --------------------------------------------------------------- several studies per task
+def test_grid_file_studies_per_task(tmp_path):
+    grid = SweepGrid(presets=("smoke",), seeds=(0, 1, 2), studies_per_task=4)
+    path = tmp_path / "sweep.toml"
+    path.write_text(grid.to_toml())
+    assert "studies_per_task = 4" in path.read_text()
+    assert SweepGrid.from_toml(path) == grid
+    assert "studies_per_task" not in SweepGrid(presets=("smoke",)).to_toml()  # the default
+    for text, what in (('presets = ["smoke"]\nstudies_per_task = "4"\n', "whole number"),
+                       ('presets = ["smoke"]\nstudies_per_task = 0\n', ">= 1")):
+        path.write_text(text)
+        with pytest.raises(SimStudyError, match=what):
+            SweepGrid.from_toml(path)
+
+
+def test_task_groups_batch_only_studies_of_one_configuration_still_to_simulate(tmp_path):
+    from simstudy.sweep import _task_groups
+
+    grid = SweepGrid(presets=("smoke", "thesis-followup"), seeds=(0, 1, 2), per_group=(1, 2))
+    tasks = grid.tasks()  # smoke 1/group x 3 seeds, smoke 2/group x 3, then the follow-up's
+    configs = [t.config() for t in tasks]
+    studies = tmp_path / "studies"
+    (studies / tasks[1].name).mkdir(parents=True)
+    (studies / tasks[1].name / "study.toml").write_text("")  # finished: a task of its own
+    (studies / f"{tasks[4].name}.partial").mkdir()  # a checkpoint to resume: alone
+    assert _task_groups(tasks, configs, 1, studies) == [[i] for i in range(12)]
+    # participants differ within a preset's batch; presets never share one
+    assert _task_groups(tasks, configs, 4, studies) == [
+        [0, 2, 3, 5], [1], [4], [6, 7, 8, 9], [10, 11]]
+    assert _task_groups(tasks, configs, 2, studies) == [
+        [0, 2], [1], [3, 5], [4], [6, 7], [8, 9], [10, 11]]
+
+
+@pytest.mark.slow
+def test_four_studies_per_task_write_the_same_results_table(tmp_path, cluster, uninterrupted):
+    out = tmp_path / "sweep"
+    grid = SweepGrid(presets=GRID.presets, seeds=GRID.seeds, studies_per_task=4)
+    result = run_sweep(grid, out, scheduler=cluster.scheduler_address)
+    assert result.failed == () and set(result.tasks["status"]) == {"simulated"}
+    assert list(result.tasks["batch_size"]) == [4, 4, 4, 4]  # one task
+    assert (out / "results.csv").read_bytes() == (uninterrupted / "results.csv").read_bytes()
+    for task in GRID.tasks():  # and the study folders themselves
+        mine, theirs = out / "studies" / task.name, uninterrupted / "studies" / task.name
+        files = sorted(p.relative_to(mine) for p in mine.rglob("*") if p.is_file())
+        assert files == sorted(p.relative_to(theirs) for p in theirs.rglob("*") if p.is_file())
+        assert all((mine / f).read_bytes() == (theirs / f).read_bytes() for f in files)
+    # one task on any number of workers: one round of the batch's time
+    batch_seconds = result.tasks["seconds"].sum()
+    assert result.projected_seconds(1) == pytest.approx(batch_seconds)
+    assert result.projected_seconds(100) == pytest.approx(batch_seconds)
+    assert SweepGrid.from_toml(out / "sweep.toml") == grid
+
+
+@pytest.mark.slow
+def test_a_restarted_sweep_batches_what_is_left(tmp_path, cluster, uninterrupted):
+    out = tmp_path / "sweep"
+    run_sweep(SweepGrid(presets=("smoke",), seeds=(0,)), out,
+              scheduler=cluster.scheduler_address)
+    bad = GRID.tasks()[2]
+    (out / "studies" / bad.name).mkdir(parents=True)
+    (out / "studies" / bad.name / "notes.txt").write_text("not a study")
+    grid = SweepGrid(presets=GRID.presets, seeds=GRID.seeds, studies_per_task=4)
+    result = run_sweep(grid, out, scheduler=cluster.scheduler_address)
+    tasks = result.tasks.set_index("study")
+    assert list(result.tasks["status"]) == ["skipped", "simulated", "failed", "simulated"]
+    assert list(result.tasks["batch_size"]) == [1, 2, 1, 2]  # the bad one left the batch
+    assert result.failed == (bad.name,)
+    assert "folder with other files" in tasks.at[bad.name, "error"]
+    table, full = _read(out / "results.csv"), _read(uninterrupted / "results.csv")
+    assert (table.loc[table["study"] == bad.name, "status"] == "failed").all()
+    pd.testing.assert_frame_equal(table[table["study"] != bad.name].reset_index(drop=True),
+                                  full[full["study"] != bad.name].reset_index(drop=True),
+                                  check_dtype=False)
+
+
+@pytest.mark.slow
+def test_a_batch_that_fails_reruns_its_studies_one_by_one(tmp_path, monkeypatch,
+                                                          uninterrupted):
+    import simstudy.batch
+    from simstudy.sweep import _run_batch
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("the batch broke")
+
+    monkeypatch.setattr(simstudy.batch, "run_studies", broken)
+    tasks = GRID.tasks()[:2]
+    infos = _run_batch(tasks, str(tmp_path))
+    assert [i["status"] for i in infos] == ["simulated", "simulated"]
+    assert [i["batch_size"] for i in infos] == [1, 1]  # simulated alone, after all
+    for task, info in zip(tasks, infos, strict=True):
+        expected = summarise_study(uninterrupted / "studies" / task.name)
+        pd.testing.assert_frame_equal(info["rows"], expected)
+
+
+def test_sweep_command_checks_studies_per_task(tmp_path):
+    from typer.testing import CliRunner
+
+    from simstudy.cli import app
+
+    result = CliRunner().invoke(app, ["sweep", "--out", str(tmp_path / "x"), "--preset",
+                                      "smoke", "--studies-per-task", "0"])
+    assert result.exit_code == 1
+    assert result.output.strip() == ("error: studies per task must be a whole number >= 1, "
+                                     "got 0")
+    grid = tmp_path / "g.toml"
+    grid.write_text('presets = ["smoke"]\nstudies_per_task = 3\n')
+    assert SweepGrid.from_toml(grid).studies_per_task == 3
+    help_text = CliRunner().invoke(app, ["sweep", "--help"]).output
+    assert "--studies-per-task" in help_text
