@@ -181,11 +181,14 @@ class _SlotView:
         return self._take("train", updates, demo_share)
 
     def state(self) -> dict[str, Any]:
-        raise SimStudyError("the studies of a batch keep no checkpoints (an interrupted batch "
-                            "reruns); run the study alone with run_study to checkpoint it")
+        raise SimStudyError(_NO_CHECKPOINTS)
 
     def load_state(self, state: dict[str, Any]) -> None:
-        self.state()
+        raise SimStudyError(_NO_CHECKPOINTS)
+
+
+_NO_CHECKPOINTS = ("the studies of a batch keep no checkpoints (an interrupted batch reruns); "
+                   "run the study alone with run_study to checkpoint it")
 
 
 @dataclass

@@ -1,9 +1,10 @@
 """Sweeps: a grid of simulated studies run as independent tasks on dask.distributed.
 
 A sweep is the product of presets x backends x participants per group x seeds. Every point
-of the grid is one task that writes one ordinary study folder (exactly what ``simstudy run``
-writes) under ``OUT/studies/``, and one results table, ``OUT/results.csv``, is gathered as the
-tasks finish: one row per study and group with the per-block medians of the participants'
+of the grid is one task (or shares one with others of its configuration: *Batches* below) that
+writes one ordinary study folder (exactly what ``simstudy run`` writes) under
+``OUT/studies/``, and one results table, ``OUT/results.csv``, is gathered as the tasks
+finish: one row per study and group with the per-block medians of the participants'
 block mean score, the last-block Mann-Whitney test of the block mean score and the robust
 mixed ANOVA (``bwtrim``) of the normalised distance, computed as ``hrcstats report`` computes
 them, or the reason they could not be computed.
