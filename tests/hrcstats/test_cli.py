@@ -7,10 +7,12 @@ import io
 import pandas as pd
 import pytest
 import typer
+from _report_support import add_surveys
 from typer.testing import CliRunner
 
 from hrcstats.cli import app
 from hrcstats.columns import BLOCK_COLUMNS, GAME_COLUMNS
+from hrcstats.manifest import Survey
 
 runner = CliRunner()
 
@@ -81,9 +83,8 @@ def test_normalize_option_reproduces_the_original_scripts(tiny_study):
 
 def _add_bad_survey(study) -> None:
     (study / "q.csv").write_text("participant,foo\nP01,1\n", encoding="utf-8")
-    with (study / "study.toml").open("a", encoding="utf-8") as f:
-        f.write('\n[[surveys]]\nfile = "q.csv"\ninstruments = ["gaais"]\n'
-                '\n[[surveys]]\nfile = "surveys/missing.csv"\ninstruments = ["joc"]\n')
+    add_surveys(study, Survey("q.csv", {"instruments": ["gaais"]}),
+                Survey("surveys/missing.csv", {"instruments": ["joc"]}))
 
 
 @pytest.mark.parametrize("command", [["games"], ["blocks"], ["validate", "--games"]])

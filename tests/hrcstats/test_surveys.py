@@ -4,6 +4,7 @@ study integration, and scoring from an installed wheel."""
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import io
 import os
@@ -15,11 +16,13 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from _report_support import add_surveys
 from typer.testing import CliRunner
 
 from hrcstats import load_study
 from hrcstats.cli import app
 from hrcstats.errors import DataError, StudyError
+from hrcstats.manifest import Manifest, Survey
 from hrcstats.scoring import RESPONSE_COLUMNS, SCORE_COLUMNS, SurveyError, score_survey
 from hrcstats.sources.surveys import read_survey
 
@@ -239,9 +242,9 @@ def test_study_integration(tiny_study):
     lines += [f"{pid},{b},5,4,2,1" for pid in ids[:-1] for b in ("Baseline", "2")]
     lines += ["X99,Baseline,3,3,3,3"]
     survey.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    with (tiny_study / "study.toml").open("a", encoding="utf-8") as f:
-        f.write('\n[[surveys]]\nfile = "surveys/q2.csv"\ninstruments = ["hrc_questionnaire2"]\n'
-                'occasion_column = "block"\n')
+    entry = Survey("surveys/q2.csv", {"instruments": ["hrc_questionnaire2"],
+                                      "occasion_column": "block"})
+    add_surveys(tiny_study, entry)
     study = load_study(tiny_study)
     assert tuple(study.scores.columns) == SCORE_COLUMNS
     alliance = study.scores[study.scores["subscale"] == "alliance"]
@@ -254,8 +257,9 @@ def test_study_integration(tiny_study):
     assert f"study participant {ids[-1]!r} has no response" in notes
     assert len(study.responses) == (2 * (len(ids) - 1) + 1) * 4
     # strict surveys turn findings into study problems
-    text = (tiny_study / "study.toml").read_text(encoding="utf-8")
-    (tiny_study / "study.toml").write_text(text + "strict = true\n", encoding="utf-8")
+    manifest = Manifest.read(tiny_study)
+    strict = Survey(entry.file, {**entry.options, "strict": True})
+    dataclasses.replace(manifest, surveys=(*manifest.surveys[:-1], strict)).write(tiny_study)
     with pytest.raises(StudyError, match="X99"):
         load_study(tiny_study)
 
@@ -268,8 +272,7 @@ def test_study_without_surveys_has_empty_tables(tiny_study):
 
 def test_unreadable_survey_is_a_study_problem(tiny_study):
     (tiny_study / "q.csv").write_text("participant,foo\nP1,1\n", encoding="utf-8")
-    with (tiny_study / "study.toml").open("a", encoding="utf-8") as f:
-        f.write('\n[[surveys]]\nfile = "q.csv"\ninstruments = ["gaais"]\n')
+    add_surveys(tiny_study, Survey("q.csv", {"instruments": ["gaais"]}))
     with pytest.raises(StudyError, match="no column matches any item of gaais"):
         load_study(tiny_study)
 
