@@ -31,7 +31,7 @@ import os
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -225,7 +225,8 @@ def _joint_offline(members: list[_Member], shared: TeamAgents, kind: str, b: int
 
 
 def run_studies(studies: Sequence[BatchStudy], *,
-                progress: Callable[[str, int, int], None] | None = None) -> list[Path]:
+                progress: Callable[[str, int, int], None] | None = None,
+                train_processes: int | Literal["auto"] = "auto") -> list[Path]:
     """Simulate several studies of one configuration in lockstep and write their folders.
 
     Parameters
@@ -272,7 +273,7 @@ def run_studies(studies: Sequence[BatchStudy], *,
     shared = TeamAgents([c for s in sessions for c in s.conditions], cfg.sac,
                         [r for s in sessions for r in s.sac_rngs],
                         np.concatenate([s.entropy_targets for s in sessions]),
-                        device=cfg.device)
+                        device=cfg.device, processes=train_processes)
     action_rngs = [r for s in sessions for r in s.action_rngs]
     members: list[_Member] = []
     offset = 0

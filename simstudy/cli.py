@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from pathlib import Path
-from typing import Annotated, Any
+from typing import Annotated, Any, Literal
 
 import typer
 
@@ -32,12 +32,16 @@ def run(
                                                 "kinematic.")] = None,
     device: Annotated[str, typer.Option(help="Where the agents train: cpu (default) or cuda "
                                         "(a GPU; results differ in the last bits).")] = "cpu",
+    train_processes: Annotated[str, typer.Option(
+        help="Processes the offline training shards the agents over, one torch thread each: "
+             "auto (the usable cores; one for short sessions) or a number. The study folder "
+             "is the same bytes for any value.")] = "auto",
 ) -> None:
     """Simulate a study and write its folder. Rerunning an interrupted command resumes it.
 
     Example: simstudy run --preset smoke --out smoke_study/
     """
-    _guarded(_run, out, preset, participants, seed, backend, device)
+    _guarded(_run, out, preset, participants, seed, backend, device, train_processes)
 
 
 def _guarded(fn: Callable[..., None], *args: Any) -> None:
@@ -59,8 +63,17 @@ _SIMULATION_EXTRA = {"torch", "mujoco", "cmeel", "example_robot_data", "dask", "
 """Modules of the ``sim`` extra (imported only when a simulation runs)."""
 
 
+def _train_processes(text: str) -> int | Literal["auto"]:
+    if text == "auto":
+        return "auto"
+    if not text.isdigit() or int(text) < 1:
+        raise SimStudyError(f"--train-processes must be auto or a whole number >= 1, got "
+                            f"{text!r}")
+    return int(text)
+
+
 def _run(out: Path, preset: str, participants: int | None, seed: int,
-         backend: str | None, device: str = "cpu") -> None:
+         backend: str | None, device: str = "cpu", train_processes: str = "auto") -> None:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
     from simstudy.config import check
@@ -69,6 +82,7 @@ def _run(out: Path, preset: str, participants: int | None, seed: int,
 
     if backend not in (None, "mujoco", "kinematic"):
         raise SimStudyError(f"--backend must be mujoco or kinematic, got {backend!r}")
+    processes = _train_processes(train_processes)
     cfg = get_preset(preset, participants=participants, backend=backend,  # type: ignore[arg-type]
                      device=device)
     check(cfg)  # before the progress bar, so that a bad option is one line
@@ -79,7 +93,7 @@ def _run(out: Path, preset: str, participants: int | None, seed: int,
         def progress(label: str, done: int, total: int) -> None:
             bar.update(task, description=f"{cfg.name}: {label}", completed=done, total=total)
 
-        path = run_study(cfg, out, seed=seed, progress=progress)
+        path = run_study(cfg, out, seed=seed, progress=progress, train_processes=processes)
     typer.echo(f"wrote {path}")
 
 

@@ -31,7 +31,7 @@ import os
 from collections.abc import Callable
 from dataclasses import asdict
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 import torch
@@ -103,7 +103,8 @@ def check_new_study(cfg: StudyConfig, out: Path, seed: int) -> Path:
 
 def run_study(cfg: StudyConfig, out: str | os.PathLike[str], *, seed: int = 0,
               progress: Callable[[str, int, int], None] | None = None,
-              stop_after: int | None = None) -> Path:
+              stop_after: int | None = None,
+              train_processes: int | Literal["auto"] = "auto") -> Path:
     """Simulate a study and write its folder to ``out``; resume an interrupted run.
 
     Parameters
@@ -121,6 +122,11 @@ def run_study(cfg: StudyConfig, out: str | os.PathLike[str], *, seed: int = 0,
         :meth:`~simstudy.sac.DiscreteSAC.train`).
     stop_after
         Stop (without writing the folder) after this many stages; for tests of resuming.
+    train_processes
+        Processes the offline sessions shard the agents over, one torch thread each
+        (:mod:`simstudy.sharding`); ``"auto"``: the usable cores, capped by the agents, one
+        process for sessions of fewer than 2,000 updates and inside a daemonic process (a
+        dask worker). The folder is the same bytes for any value.
 
     Returns
     -------
@@ -133,7 +139,7 @@ def run_study(cfg: StudyConfig, out: str | os.PathLike[str], *, seed: int = 0,
     fingerprint = cfg.fingerprint(seed)
     start_torch(cfg, seed)
     kit = prepare_transfer(cfg, seed, progress=progress)
-    run = participants_session(cfg, seed, kit)
+    run = participants_session(cfg, seed, kit, train_processes=train_processes)
     if kit is not None:
         kit.equip(run)
     backend = make_backend(cfg, cfg.participants)
@@ -177,14 +183,16 @@ def run_study(cfg: StudyConfig, out: str | os.PathLike[str], *, seed: int = 0,
 
 
 def participants_session(cfg: StudyConfig, seed: int, kit: TransferKit | None,
-                         shared_agents: bool = False) -> Session:
+                         shared_agents: bool = False,
+                         train_processes: int | Literal["auto"] = 1) -> Session:
     """The session of a study's participants (their agents not yet equipped by ``kit``;
     ``shared_agents``: see :class:`~simstudy.session.Session`)."""
     profiles = None
     if cfg.participant_profile == "expert":
         profiles = [cfg.expert.profile if cfg.expert else EXPERT] * cfg.participants
     return Session(cfg, np.random.SeedSequence(seed), profiles=profiles,
-                   expert_policy=kit.expert_policy if kit else None, shared_agents=shared_agents)
+                   expert_policy=kit.expert_policy if kit else None, shared_agents=shared_agents,
+                   train_processes=train_processes)
 
 
 def finish_study(out: Path, cfg: StudyConfig, seed: int, run: Session,

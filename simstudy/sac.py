@@ -154,6 +154,10 @@ def _xavier(rngs: list[np.random.Generator], fan_in: int, fan_out: int) -> np.nd
 
 _PAD = 32
 
+AUTO_SHARD_MIN_UPDATES = 2_000
+"""``processes="auto"`` trains a session of fewer updates in one process (a worker process
+takes about 2 s to start; the thesis's sessions have 14,000 updates)."""
+
 _GROUP_BYTES = 3_300_000
 """largest stacked activation (critics and targets, one layer) of one group of agents, bytes"""
 
@@ -501,8 +505,10 @@ class DiscreteSAC:
         # [N, M + D, width]: own rows, then demonstrations
         session = _Session(torch.cat([own, demo], 1), own.shape[1], sizes.copy(),
                            demo_sizes.copy(), share, updates, chunk)
-        bounds = shard_bounds(self.n, self.processes if processes is None else processes,
-                              self.device)
+        wanted = self.processes if processes is None else processes
+        if wanted == "auto" and updates < AUTO_SHARD_MIN_UPDATES:
+            wanted = 1  # starting the worker processes would cost more than it saves
+        bounds = shard_bounds(self.n, wanted, self.device)
         if len(bounds) == 1:
             sums = self._run(session, on_chunk)
         else:

@@ -12,7 +12,7 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from dataclasses import replace
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 import numpy as np
 
@@ -74,12 +74,15 @@ class Session:
     teams' profiles (when drawn from the population) and one set of streams per team (starts,
     human, actions, agent, PPR). ``shared_agents=True`` leaves :attr:`agent` to the caller,
     who builds one model for several sessions from their :attr:`sac_rngs` and
-    :attr:`entropy_targets` (:mod:`simstudy.batch`).
+    :attr:`entropy_targets` (:mod:`simstudy.batch`). ``train_processes``: the processes the
+    SAC agents' offline sessions are sharded over (:class:`~simstudy.sac.DiscreteSAC`; the
+    same bits for any value).
     """
 
     def __init__(self, cfg: StudyConfig, entropy: np.random.SeedSequence,
                  profiles: list[HumanProfile] | None = None, ids: list[str] | None = None,
-                 expert_policy: Policy | None = None, shared_agents: bool = False) -> None:
+                 expert_policy: Policy | None = None, shared_agents: bool = False,
+                 train_processes: int | Literal["auto"] = 1) -> None:
         self.cfg = cfg
         n = cfg.participants
         population, *people = entropy.spawn(n + 1)
@@ -104,7 +107,8 @@ class Session:
         self.agent: AgentModel
         if not shared_agents:
             self.agent = TeamAgents(self.conditions, cfg.sac, self.sac_rngs,
-                                    self.entropy_targets, device=cfg.device)
+                                    self.entropy_targets, device=cfg.device,
+                                    processes=train_processes)
         self.expert_policy = expert_policy
         self.test_count = 0
         self.train_games = np.zeros(n, np.int64)  # training games played (PPR's schedule)

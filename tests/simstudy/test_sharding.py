@@ -134,3 +134,30 @@ def test_daemonic_process_trains_in_one_process():
     model.train(5, demo_share=_share(5))
     for a, b in zip(inside, model.actor.parameters(), strict=True):
         np.testing.assert_array_equal(a, b.detach().numpy())
+
+
+def test_a_study_folder_is_the_same_bytes_for_any_process_count(tmp_path):
+    from simstudy.config import preset
+    from simstudy.protocol import run_study
+
+    cfg = preset("smoke", backend="kinematic")
+    one = run_study(cfg, tmp_path / "one", seed=4, train_processes=1)
+    two = run_study(cfg, tmp_path / "two", seed=4, train_processes=2)
+    files = sorted(p.relative_to(one) for p in one.rglob("*") if p.is_file())
+    assert files == sorted(p.relative_to(two) for p in two.rglob("*") if p.is_file())
+    for f in files:
+        assert (one / f).read_bytes() == (two / f).read_bytes(), f
+
+
+def test_auto_trains_a_short_session_in_one_process(monkeypatch):
+    from simstudy import sac
+
+    seen = []
+    monkeypatch.setattr(sac, "shard_bounds", lambda n, p, device: seen.append(p) or [(0, n)])
+    model = sac.DiscreteSAC(4, sac.SACConfig(batch_size=8),
+                            [np.random.default_rng(i) for i in range(4)], processes="auto")
+    for i in range(4):
+        model.buffer.add(np.array([i]), np.zeros((1, 4)), np.array([0]), np.array([-1.0]),
+                         np.zeros((1, 4)), np.array([0.0]))
+    model.train(10)
+    assert seen == [1]

@@ -149,3 +149,10 @@ def test_device_cuda_without_a_gpu_is_one_line(tmp_path):
     _one_line_error(result, "no CUDA device")
     _one_line_error(CliRunner().invoke(app, ["run", "--device", "tpu", "--out",
                                              str(tmp_path / "y")]), "cpu or cuda")
+
+
+@pytest.mark.parametrize("value", ["0", "two", "-1"])
+def test_train_processes_must_be_auto_or_a_number(tmp_path, value):
+    result = CliRunner().invoke(app, ["run", "--preset", "smoke", "--train-processes", value,
+                                      "--out", str(tmp_path / "x")])
+    _one_line_error(result, "--train-processes must be auto or a whole number")
