@@ -257,16 +257,18 @@ def training_grid(agent_counts: list[int], thread_counts: list[int], updates: in
 
 
 def _print_configured(cores: int, agent_counts: list[int]) -> None:
-    from simstudy.config import StudyConfig
+    import inspect
 
-    fields = StudyConfig.__dataclass_fields__
-    threads = fields["torch_threads"].default
-    field = fields.get("train_processes")
-    setting = (f"StudyConfig.train_processes = {field.default!r}" if field is not None else
-               "StudyConfig.train_processes = 'auto' (proposed; not yet a field of StudyConfig, "
-               "so simstudy runs still train in one process)")
-    print(f"simulator: {setting}: processes = usable cores ({cores} here), at most one per "
-          f"agent ({', '.join(f'{n} agents: {min(cores, n)}' for n in agent_counts)}), "
+    from simstudy.config import StudyConfig
+    from simstudy.protocol import run_study
+    from simstudy.sac import AUTO_SHARD_MIN_UPDATES
+
+    threads = StudyConfig.__dataclass_fields__["torch_threads"].default
+    default = inspect.signature(run_study).parameters["train_processes"].default
+    print(f"simulator: run_study(train_processes={default!r}) (simstudy run --train-processes): "
+          f"processes = usable cores ({cores} here), at most one per agent "
+          f"({', '.join(f'{n} agents: {min(cores, n)}' for n in agent_counts)}), one for "
+          f"sessions under {AUTO_SHARD_MIN_UPDATES:,} updates and inside dask workers; "
           f"StudyConfig.torch_threads = {threads} each; chosen because processes of one "
           "torch thread do not change the bits of the results (torch's own threads do, see "
           "benchmarks/results/training_threads.txt) and measured fastest above")
