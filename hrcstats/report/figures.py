@@ -18,6 +18,7 @@ import multiprocessing
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass, replace
 from typing import Any, Literal
 
@@ -72,7 +73,7 @@ def _render(job: _Job) -> tuple[bytes, bytes]:
 
 
 _PENDING: tuple[_Job, ...] = ()
-"""The jobs of the running :func:`render_figures` call, inherited by its forked workers (the
+"""The jobs of the running :func:`_render_all` call, inherited by its forked workers (the
 drawing functions are closures over the study's tables and cannot be pickled)."""
 
 
@@ -104,6 +105,8 @@ def _render_all(jobs: Sequence[_Job]) -> list[tuple[bytes, bytes]]:
     try:
         with ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("fork")) as pool:
             done = dict(zip(order, pool.map(_render_pending, order), strict=True))
+    except (BrokenProcessPool, OSError):  # a worker killed, or no process to be had
+        return [_render(job) for job in jobs]
     finally:
         gc.unfreeze()
         _PENDING = ()

@@ -23,7 +23,7 @@ from hrcstats.measures import (
 )
 from hrcstats.report.figures import FigureMaker
 from hrcstats.report.options import ReportOptions
-from hrcstats.scoring import StudySurveys, score_study_surveys
+from hrcstats.scoring import StudySurveys
 from hrcstats.study import Study
 
 __all__ = ["NORMALIZATION_TEXT", "ReportRun", "StudyInputs"]
@@ -85,15 +85,11 @@ class StudyInputs:
     @cached_property
     def blocks(self) -> pd.DataFrame:
         """:func:`~hrcstats.measures.block_measures` of the participants' test games."""
-        if self.test_games.empty:
-            return pd.DataFrame(columns=["participant", "group", "block", "block_label"])
         return block_measures(self.test_games)
 
     @cached_property
     def ref_blocks(self) -> pd.DataFrame:
         """The same for the reference teams (``group`` is the team's id)."""
-        if self.ref_test_games.empty:
-            return self.blocks.iloc[0:0]
         return block_measures(self.ref_test_games)
 
     @cached_property
@@ -104,8 +100,6 @@ class StudyInputs:
     @cached_property
     def ref_interaction(self) -> pd.DataFrame:
         """The same for the reference teams."""
-        if self.ref_test_games.empty:
-            return self.interaction.iloc[0:0]
         return interaction_time(self.ref_test_games)
 
     @cached_property
@@ -129,13 +123,11 @@ class StudyInputs:
 
     @cached_property
     def surveys(self) -> StudySurveys | None:
-        """The scoring's results of the study's surveys (the loader's scoring: the scoring
-        caches it), or None when the study has no ``[[surveys]]``."""
+        """The scoring's results of the study's surveys (the loader's own,
+        :attr:`hrcstats.Study.survey_results`), or None when the study has no ``[[surveys]]``."""
         if not self.study.surveys:
             return None
-        return score_study_surveys(self.study.surveys,
-                                   {p.id: p.group for p in self.study.participants},
-                                   root=self.study.root)
+        return self.study.survey_results
 
     @cached_property
     def instruments(self) -> dict[str, Instrument]:

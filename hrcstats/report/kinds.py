@@ -141,6 +141,7 @@ def _sections(entries: Any, defaults: dict[str, Any], problems: list[str]
               ) -> list[SectionSpec]:
     """The ``[[sections]]`` entries with their options checked; problems are appended."""
     sections = []
+    seen: set[str] = set()
     for i, entry in enumerate(entries if isinstance(entries, list) else [entries], start=1):
         if not isinstance(entry, dict) or not isinstance(entry.get("id"), str):
             problems.append(f"[[sections]] entry {i} has no id")
@@ -152,6 +153,11 @@ def _sections(entries: Any, defaults: dict[str, Any], problems: list[str]
                 f"{', '.join(SECTION_IDS)}"
             )
             continue
+        if sid in seen:
+            problems.append(f"[[sections]] entry {i}: section {sid!r} is listed twice; a "
+                            "report shows each section once")
+            continue
+        seen.add(sid)
         where = f"[[sections]] entry {i} (id = {sid!r})"
         texts = {k: entry.get(k, "") for k in ("title", "intro", "template")}
         bad = [k for k, v in texts.items() if not isinstance(v, str)]

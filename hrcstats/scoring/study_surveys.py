@@ -3,7 +3,6 @@ the study loader and the report."""
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,6 +51,7 @@ _SURVEY_KEYS = {
     "exclude_failed_attention", "strict",
 }
 
+
 def score_study_surveys(
     surveys: Sequence[Mapping[str, Any]], participants: Mapping[str, str], *,
     root: Path | None = None,
@@ -76,69 +76,9 @@ def score_study_surveys(
         Unreadable or unmatchable files, and strict surveys with problems, are ``problems``;
         every other finding is a ``note`` prefixed with the file name.
 
-    Notes
-    -----
-    The result is cached on the entries, the participants and the files' sizes and
-    modification times, so the study loader and the report share one scoring of the surveys.
+    :attr:`hrcstats.Study.survey_results` keeps the result of a study's surveys, so that the
+    loader and the report share one scoring.
     """
-    try:
-        key = _study_key(surveys, participants, root)
-    except (OSError, TypeError, ValueError):
-        return _score_study_surveys(surveys, participants, root)
-    if key not in _STUDY_CACHE:
-        if len(_STUDY_CACHE) >= 8:
-            _STUDY_CACHE.pop(next(iter(_STUDY_CACHE)))
-        _STUDY_CACHE[key] = _score_study_surveys(surveys, participants, root)
-    hit = _STUDY_CACHE[key]
-    # callers get their own tables (a caller changing them must not change the cache)
-    return StudySurveys(hit.responses.copy(), hit.scores.copy(), hit.reliability.copy(),
-                        hit.problems, hit.notes, hit.results)
-
-
-_STUDY_CACHE: dict[str, StudySurveys] = {}
-
-
-def _study_key(surveys: Sequence[Mapping[str, Any]], participants: Mapping[str, str],
-               root: Path | None) -> str:
-    stamps = []
-    for entry in surveys:
-        path = Path(entry["file"]) if "file" in entry else None
-        st = path.stat() if path is not None and path.is_file() else None
-        stamps.append((str(path), st.st_size if st else -1, st.st_mtime_ns if st else -1))
-    return json.dumps([[dict(e) for e in surveys], sorted(participants.items()), str(root),
-                       stamps], sort_keys=True, default=str)
-
-
-def _entry_arguments(entry: Mapping[str, Any], where: str, root: Path | None,
-                     notes: list[str], problems: list[str]) -> dict[str, Any] | None:
-    """The keyword arguments of :func:`score_survey` for one entry (``None``: a problem)."""
-    for k in sorted(set(entry) - _SURVEY_KEYS):
-        notes.append(f"{where}: unknown key {k!r} is ignored")
-    instruments = entry.get("instruments", [])
-    if not isinstance(instruments, list) or not all(isinstance(i, str) for i in instruments):
-        problems.append(f"{where}: instruments must be a list such as [\"ipip50\", ...] "
-                        "(ids or files)")
-        return None
-    form = entry.get("form")
-    if form is not None and not isinstance(form, str):
-        problems.append(f"{where}: form must be the id of a shipped form (\"thesis-q1\") or "
-                        "a form file")
-        return None
-    if isinstance(form, str) and form.endswith(".toml") and root is not None and not Path(
-            form).is_absolute():
-        form = str(root / form)
-    refs = [str(root / i) if root is not None and i.endswith(".toml")
-            and not Path(i).is_absolute() else i for i in instruments]
-    kwargs = {k: entry[k] for k in entry if k in _SURVEY_KEYS - {"file", "instruments", "form"}}
-    if "optional" in kwargs and not isinstance(kwargs["optional"], list):
-        problems.append(f"{where}: optional must be a list")
-        kwargs.pop("optional")
-    return {"instruments": refs, "form": form, **kwargs}
-
-
-def _score_study_surveys(
-    surveys: Sequence[Mapping[str, Any]], participants: Mapping[str, str], root: Path | None,
-) -> StudySurveys:
     problems: list[str] = []
     notes: list[str] = []
     results: list[SurveyScores] = []
@@ -168,3 +108,30 @@ def _score_study_surveys(
     reliability_table = pd.concat(rel, ignore_index=True) if rel else pd.DataFrame()
     return StudySurveys(responses, scores, reliability_table, tuple(problems), tuple(notes),
                         tuple(results))
+
+
+def _entry_arguments(entry: Mapping[str, Any], where: str, root: Path | None,
+                     notes: list[str], problems: list[str]) -> dict[str, Any] | None:
+    """The keyword arguments of :func:`score_survey` for one entry (``None``: a problem)."""
+    for k in sorted(set(entry) - _SURVEY_KEYS):
+        notes.append(f"{where}: unknown key {k!r} is ignored")
+    instruments = entry.get("instruments", [])
+    if not isinstance(instruments, list) or not all(isinstance(i, str) for i in instruments):
+        problems.append(f"{where}: instruments must be a list such as [\"ipip50\", ...] "
+                        "(ids or files)")
+        return None
+    form = entry.get("form")
+    if form is not None and not isinstance(form, str):
+        problems.append(f"{where}: form must be the id of a shipped form (\"thesis-q1\") or "
+                        "a form file")
+        return None
+    if isinstance(form, str) and form.endswith(".toml") and root is not None and not Path(
+            form).is_absolute():
+        form = str(root / form)
+    refs = [str(root / i) if root is not None and i.endswith(".toml")
+            and not Path(i).is_absolute() else i for i in instruments]
+    kwargs = {k: entry[k] for k in entry if k in _SURVEY_KEYS - {"file", "instruments", "form"}}
+    if "optional" in kwargs and not isinstance(kwargs["optional"], list):
+        problems.append(f"{where}: optional must be a list")
+        kwargs.pop("optional")
+    return {"instruments": refs, "form": form, **kwargs}

@@ -176,3 +176,29 @@ def test_a_kind_file_that_is_not_utf8_is_a_clear_error(tmp_path):
         load_kind(kind)
     (kind / "report.toml").write_bytes(b'\xef\xbb\xbf[[sections]]\nid = "overview"\n')
     assert [s.id for s in load_kind(kind).sections] == ["overview"]  # a BOM is accepted
+
+
+def test_a_section_listed_twice_is_a_kind_error(tmp_path):
+    kind = write_kind(tmp_path / "k", '[[sections]]\nid = "distance"\n'
+                      '[[sections]]\nid = "overview"\n[[sections]]\nid = "distance"\n')
+    with pytest.raises(KindError, match=r"entry 3: section 'distance' is listed twice"):
+        load_kind(kind)
+
+
+def test_figures_are_drawn_in_this_process_when_the_workers_die(tmp_path, monkeypatch):
+    from concurrent.futures.process import BrokenProcessPool
+
+    from hrcstats.report import figures
+
+    class DeadPool:
+        def __init__(self, *args, **kwargs):
+            raise BrokenProcessPool("a worker was killed")
+
+    root = write_tiny_study(tmp_path / "study", per_group=3, blocks=2, reference=False)
+    study = load_study(root)
+    serial = build_report(study, out_dir=tmp_path / "serial").parent
+    monkeypatch.setattr(figures, "available_cpus", lambda: 2)
+    monkeypatch.setattr(figures, "ProcessPoolExecutor", DeadPool)
+    fallback = build_report(study, out_dir=tmp_path / "fallback").parent
+    for f in sorted(p.relative_to(serial) for p in serial.rglob("*") if p.is_file()):
+        assert (serial / f).read_bytes() == (fallback / f).read_bytes(), f
