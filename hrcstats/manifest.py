@@ -48,6 +48,7 @@ from typing import Any, Literal, cast
 
 from hrcstats.errors import StudyError
 from hrcstats.measures import DistanceNormalization
+from hrcstats.resources import read_toml
 from hrcstats.sources.rules import GameRules
 
 __all__ = [
@@ -61,7 +62,6 @@ __all__ = [
     "SourceKind",
     "Survey",
     "Team",
-    "load_toml",
     "locate_problem",
 ]
 
@@ -257,7 +257,7 @@ class Manifest:
         path = Path(path)
         file = path / "study.toml" if path.is_dir() else path
         try:
-            manifest, problems = cls.from_table(load_toml(file))
+            manifest, problems = cls.from_table(read_toml(file, StudyError))
         except StudyError as e:
             problems = e.problems
         if problems:
@@ -375,19 +375,6 @@ class Manifest:
 
 
 # ---------------------------------------------------------------------- parsing helpers
-def load_toml(file: Path) -> dict[str, Any]:
-    """The TOML table of ``file``; an unreadable or invalid file is one :class:`StudyError`
-    naming it."""
-    try:
-        return tomllib.loads(file.read_text(encoding="utf-8-sig"))  # a BOM is harmless
-    except tomllib.TOMLDecodeError as e:
-        raise StudyError(f"{file}: not valid TOML ({e})") from None
-    except UnicodeDecodeError:
-        raise StudyError(f"{file}: not UTF-8 text; save it as UTF-8") from None
-    except OSError as e:
-        raise StudyError(f"{file}: cannot be read ({e.strerror or e})") from None
-
-
 def locate_problem(problem: str, file: Path) -> str:
     """``problem`` naming the manifest ``file`` where it names ``study.toml`` or a table."""
     if problem.startswith("study.toml"):

@@ -41,10 +41,10 @@ from hrcstats.manifest import (
     SourceKind,
     Survey,
     Team,
-    load_toml,
     locate_problem,
 )
 from hrcstats.measures import normalized_distance
+from hrcstats.resources import read_toml
 from hrcstats.sources.mcap import read_mcap_log
 from hrcstats.sources.ros1_csv import RunLog, read_run
 
@@ -443,7 +443,7 @@ def load_study(path: str | os.PathLike[str], *, surveys: SurveyMode = "check") -
             "'Study folders' section) describing the design and the participants' logs"
         )
     try:
-        manifest, problems = Manifest.from_table(load_toml(file))
+        manifest, problems = Manifest.from_table(read_toml(file, StudyError))
     except StudyError as e:
         raise StudyError([locate_problem(p, file) for p in e.problems]) from None
     notes = list(manifest.notes)

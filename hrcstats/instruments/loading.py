@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import tomllib
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -11,7 +10,7 @@ from typing import Any
 from hrcstats.errors import DataError
 from hrcstats.instruments.model import Instrument
 from hrcstats.instruments.validation import build_instrument
-from hrcstats.resources import questionnaires_dir
+from hrcstats.resources import questionnaires_dir, read_toml
 
 __all__ = ["available_instruments", "load_instrument", "read_toml", "validate_instrument_file"]
 
@@ -101,18 +100,6 @@ def validate_instrument_file(path: str | os.PathLike[str]) -> list[str]:
     problems: list[str] = []
     build_instrument(raw, path, problems)
     return problems
-
-
-def read_toml(path: Path) -> dict[str, Any]:
-    """A TOML file as a table; a one-line error for a file that is not TOML or not UTF-8."""
-    try:
-        return tomllib.loads(path.read_text(encoding="utf-8"))
-    except tomllib.TOMLDecodeError as e:
-        raise DataError(f"{path}: not valid TOML ({e})") from None
-    except UnicodeDecodeError:
-        raise DataError(f"{path}: not UTF-8 text; save it as UTF-8") from None
-    except OSError as e:
-        raise DataError(f"{path}: cannot be read ({e})") from None
 
 
 def _merge(base: dict[str, Any], over: dict[str, Any], path: Path) -> dict[str, Any]:

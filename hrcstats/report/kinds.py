@@ -31,7 +31,6 @@ as the path of any folder holding a ``report.toml`` (whose templates may extend 
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -44,7 +43,7 @@ from hrcstats.report.options import (
     report_options,
     section_options,
 )
-from hrcstats.resources import reports_dir
+from hrcstats.resources import read_toml, reports_dir
 
 __all__ = ["SECTION_IDS", "KindError", "ReportKind", "SectionSpec", "available_kinds",
            "load_kind"]
@@ -199,13 +198,7 @@ def load_kind(kind: str | Path) -> ReportKind:
             f"report kind {str(kind)!r} not found: it is neither a built-in kind "
             f"({', '.join(available_kinds())}) nor a folder containing report.toml"
         )
-    try:
-        raw = tomllib.loads(manifest.read_text(encoding="utf-8-sig"))  # a BOM is harmless
-    except UnicodeDecodeError as e:
-        raise KindError(f"{manifest}: not UTF-8 text (at byte offset {e.start}); save it as UTF-8"
-                        ) from None
-    except tomllib.TOMLDecodeError as e:
-        raise KindError(f"{manifest}: not valid TOML ({e})") from None
+    raw = read_toml(manifest, KindError)
     problems = []
     template = raw.get("template", "index.html.j2")
     if not isinstance(template, str) or not (folder / template).is_file():

@@ -267,3 +267,17 @@ def test_anchors_and_categories_of_the_wrong_type(tmp_path):
     problems = validate_instrument_file(path)
     assert "[scale] anchors must be a list of tables, got '1 = no'" in problems
     assert "item 'a': categories must be a list of tables, got 1.5" in problems
+
+
+def test_an_instrument_file_with_a_bom_loads_as_without(tmp_path):
+    source = questionnaires_dir() / "sus.toml"
+    copy = tmp_path / "sus.toml"
+    copy.write_bytes(b"\xef\xbb\xbf" + source.read_bytes())
+    assert validate_instrument_file(copy) == []
+    from dataclasses import replace
+
+    assert replace(load_instrument(str(copy)), path=None) == replace(load_instrument("sus"),
+                                                                      path=None)
+    copy.write_bytes(b"\xff\xfe" + source.read_bytes())
+    with pytest.raises(DataError, match=r"sus\.toml: not UTF-8 text \(at byte offset 0\)"):
+        load_instrument(str(copy))
