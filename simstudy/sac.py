@@ -41,7 +41,6 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Callable
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from typing import Any, Literal
 
@@ -323,9 +322,6 @@ class DiscreteSAC:
         Where the networks live and train (``"cpu"``, ``"cuda"``); replay buffers stay in
         NumPy and every array handed out is a NumPy array, so callers do not see the device.
         On a GPU the results agree with the CPU's within float tolerance, not bit for bit.
-    workers
-        Threads that compute the gradients of the groups of agents at the same time during
-        :meth:`train` (torch's kernels release Python's lock).
     processes
         Processes that :meth:`train` shards the agents over, one torch thread each
         (:mod:`simstudy.sharding`): the same bits as one process, about P times as fast on P
@@ -342,7 +338,7 @@ class DiscreteSAC:
     was a little faster than two of 12 (one thread, interleaved runs under the same load).
     The optimiser steps then update all agents at once. Since every group is a batched model
     of its own agents, the results are the same bits for any grouping and any number of
-    workers, provided torch runs one thread per kernel (``torch.set_num_threads(1)``): with
+    processes, provided torch runs one thread per kernel (``torch.set_num_threads(1)``): with
     more, the kernels themselves may split a sum differently and change the last bits
     (``benchmarks/results/training_threads.txt``).
     """
@@ -350,7 +346,7 @@ class DiscreteSAC:
     def __init__(self, n_agents: int, config: SACConfig,
                  rngs: list[np.random.Generator],
                  target_entropy: np.ndarray | None = None,
-                 device: torch.device | str = "cpu", workers: int = 1,
+                 device: torch.device | str = "cpu",
                  processes: int | Literal["auto"] = 1) -> None:
         if len(rngs) != n_agents:
             raise ValueError(f"need one generator per agent: {n_agents} agents, {len(rngs)} rngs")
@@ -364,9 +360,6 @@ class DiscreteSAC:
         self.losses = DQfDLosses(np.zeros(n_agents), np.zeros(n_agents), np.zeros(n_agents))
         self.dtype = torch.float64 if config.dtype == "float64" else torch.float32
         self.device = torch.device(device)
-        if workers < 1:
-            raise ValueError(f"workers must be at least 1, got {workers}")
-        self.workers = workers
         if processes != "auto" and (isinstance(processes, bool) or not isinstance(processes, int)
                                     or processes < 1):
             raise ValueError(f"processes must be a whole number >= 1 or 'auto', got "
@@ -375,11 +368,10 @@ class DiscreteSAC:
         """processes that :meth:`train` shards the agents over (:mod:`simstudy.sharding`)"""
         per_agent = (4 * (config.hidden + 1) * config.batch_size
                      * torch.finfo(self.dtype).bits // 8)  # critics + targets, one layer
-        groups = max(workers, math.ceil(n_agents * per_agent / _GROUP_BYTES))
+        groups = math.ceil(n_agents * per_agent / _GROUP_BYTES)
         bounds = np.linspace(0, n_agents, min(groups, n_agents) + 1).round().astype(int)
         self._parts = [(int(lo), int(hi)) for lo, hi in itertools.pairwise(bounds)]
         """the agent groups ``(lo, hi)``, each computed as one batched model"""
-        self._pool: ThreadPoolExecutor | None = None
         h, o, a = config.hidden, config.obs_dim, config.n_actions
         self.act_fn = torch.relu if config.activation == "relu" else torch.tanh
         # actor: o-h-h-a; critics: shared o-h-h, advantage head h-a, value head h-1 (dueling)
@@ -536,34 +528,25 @@ class DiscreteSAC:
         sums = torch.zeros(4, n, dtype=torch.float64, device=self.device)
         logged = min(updates, 100)  # the session's statistics: means over its last 100 updates
         done_updates = 0
-        self._pool = (ThreadPoolExecutor(self.workers)
-                      if self.workers > 1 and len(self._parts) > 1 else None)
-        try:
-            while done_updates < updates:
-                k = min(chunk, updates - done_updates)
-                idx = np.zeros((k, n, bs), np.int64)
-                for i, r in enumerate(self.rngs):
-                    if n_own[i]:
-                        idx[:, i, : n_own[i]] = r.integers(0, int(sizes[i]),
-                                                           size=(k, n_own[i]))
-                    if n_demo[i]:
-                        idx[:, i, n_own[i] : drawn[i]] = m_own + r.integers(
-                            0, int(demo_sizes[i]), size=(k, n_demo[i]))
-                flat_idx = torch.from_numpy((idx + first_row).reshape(k, n * bs)).to(
-                    self.device)
-                for j in range(k):
-                    b = rows.index_select(0, flat_idx[j]).view(n, bs, width)
-                    b = b.transpose(1, 2).contiguous()  # [N, width, B]
-                    stats = self._update(b, weight)
-                    if done_updates + j >= updates - logged:
-                        sums += stats
-                done_updates += k
-                if on_chunk is not None:
-                    on_chunk(done_updates, updates)
-        finally:
-            if self._pool is not None:
-                self._pool.shutdown()
-            self._pool = None
+        while done_updates < updates:
+            k = min(chunk, updates - done_updates)
+            idx = np.zeros((k, n, bs), np.int64)
+            for i, r in enumerate(self.rngs):
+                if n_own[i]:
+                    idx[:, i, : n_own[i]] = r.integers(0, int(sizes[i]), size=(k, n_own[i]))
+                if n_demo[i]:
+                    idx[:, i, n_own[i] : drawn[i]] = m_own + r.integers(
+                        0, int(demo_sizes[i]), size=(k, n_demo[i]))
+            flat_idx = torch.from_numpy((idx + first_row).reshape(k, n * bs)).to(self.device)
+            for j in range(k):
+                b = rows.index_select(0, flat_idx[j]).view(n, bs, width)
+                b = b.transpose(1, 2).contiguous()  # [N, width, B]
+                stats = self._update(b, weight)
+                if done_updates + j >= updates - logged:
+                    sums += stats
+            done_updates += k
+            if on_chunk is not None:
+                on_chunk(done_updates, updates)
         return sums
 
     def _soft_value(self, p: torch.Tensor, logp: torch.Tensor, q_targ: torch.Tensor,
@@ -584,33 +567,28 @@ class DiscreteSAC:
         serve every use: the actor runs once over the columns ``[s | s' (| s_n)]``, and the twin
         critics on s and the target twins on s' (and the n-step end state) run as one stacked
         network of ``(2 + 2k) N`` rows; the backward passes then cover only the rows and
-        columns that carry a gradient (critics on s, actor on s). With ``workers > 1`` the
-        agents are split into groups whose gradients are computed in threads at the same time;
-        the optimiser steps then update all agents at once.
+        columns that carry a gradient (critics on s, actor on s). The agents' groups
+        (:attr:`_parts`) are computed one after another; the optimiser steps then update all
+        agents at once.
         """
         if any(p.grad is None for p in self._all_parameters()):
             for p in self._all_parameters():  # biases: the padding rows keep a zero gradient
                 p.grad = torch.zeros_like(p)
         parts = [(lo, hi, b[lo:hi], weight[lo:hi]) for lo, hi in self._parts]
         if self.cfg.update_order == "joint":
-            stats = self._map(lambda part: self._actor_part(self._critic_part(*part)), parts)
+            stats = [self._actor_part(self._critic_part(*part)) for part in parts]
             _adam_step(self.critic_opt)
         else:  # cleanrl: critics first, actor on the updated critics
-            ctxs = self._map(lambda part: self._critic_part(*part), parts)
+            ctxs = [self._critic_part(*part) for part in parts]
             _adam_step(self.critic_opt)
-            stats = self._map(lambda ctx: self._actor_part(ctx, self._new_q(ctx)), ctxs)
+            stats = [self._actor_part(ctx, self._new_q(ctx)) for ctx in ctxs]
         _adam_step(self.actor_opt)
         _adam_step(self.alpha_opt)
         # target critics follow by Polyak averaging after every update
         torch._foreach_lerp_(self.target.parameters(), self.critic.parameters(), self.cfg.tau)
         return torch.cat(stats, 1).to(torch.float64)
 
-    def _map(self, fn: Callable[[Any], Any], items: list[Any]) -> list[Any]:
-        if self._pool is None or len(items) == 1:
-            return [fn(item) for item in items]
-        return list(self._pool.map(fn, items))
-
-    @torch.no_grad()  # grad mode is per thread: the workers need it too
+    @torch.no_grad()
     def _critic_part(self, lo: int, hi: int, b: torch.Tensor,
                      weight: torch.Tensor) -> dict[str, Any]:
         """Forward passes and the critic gradients of agents ``lo .. hi - 1`` (written into
@@ -858,12 +836,11 @@ def _payload(model: DiscreteSAC, lo: int, hi: int, session: _Session) -> dict[st
     }
 
 
-def _train_shard(payload: dict[str, Any], on_chunk: Callable[[int, int], None] | None = None,
-                 in_worker: bool = True) -> dict[str, Any]:
+def _train_shard(payload: dict[str, Any],
+                 on_chunk: Callable[[int, int], None] | None = None) -> dict[str, Any]:
     """Train one shard as a model of its own agents; returns its new tensors, optimiser
     states, generator states and statistics (the worker processes' entry point)."""
-    if in_worker:
-        torch.set_flush_denormal(payload["flush_denormal"])
+    torch.set_flush_denormal(payload["flush_denormal"])  # the caller's setting (no-op there)
     m = len(payload["rngs"])
     model = DiscreteSAC(m, payload["config"], [np.random.default_rng(0) for _ in range(m)],
                         payload["target_entropy"])

@@ -4,7 +4,7 @@ The agents of a :class:`~simstudy.sac.DiscreteSAC` are independent (each group o
 batched model of its own agents), so an offline session can train them split into P contiguous
 shards, each in its own process with one torch thread, and give the bits one process gives.
 Threads do not do this job: torch's intra-op threads change the last bits of some kernels,
-and the thread pool of ``DiscreteSAC(workers=...)`` scales badly (Python's lock between
+and a thread pool over the groups of agents scaled badly (Python's lock between
 hundreds of small kernels).
 
 Shard 0 trains in the calling process; the others in worker processes started once (``spawn``,
@@ -126,11 +126,11 @@ def run_shards(train: Callable[..., dict[str, Any]], payloads: list[dict[str, An
     """``train(payload)`` of every shard: the first in this process (``on_chunk`` reports its
     progress), the others in the worker processes at the same time; returns the results in
     the order of ``payloads``. ``train`` is a module-level function (the workers import it by
-    name) taking ``(payload, on_chunk=None, in_worker=True)``. A shard whose worker process
+    name) taking ``(payload, on_chunk=None)``. A shard whose worker process
     died is trained again in this process."""
     pool = _executor(len(payloads) - 1)
     futures: list[Future[dict[str, Any]]] = [pool.submit(train, p) for p in payloads[1:]]
-    results = [train(payloads[0], on_chunk, in_worker=False)]
+    results = [train(payloads[0], on_chunk)]
     for payload, future in zip(payloads[1:], futures, strict=True):
         try:
             results.append(future.result())
@@ -138,5 +138,5 @@ def run_shards(train: Callable[..., dict[str, Any]], payloads: list[dict[str, An
             warnings.warn("a training worker process died; its shard is trained again in "
                           "this process", RuntimeWarning, stacklevel=2)
             _discard_broken_pool(pool)
-            results.append(train(payload, in_worker=False))
+            results.append(train(payload))
     return results

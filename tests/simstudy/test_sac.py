@@ -201,9 +201,9 @@ def test_same_seed_same_bits_run_to_run():
 
 @pytest.mark.parametrize("order", ["joint", "sequential"])
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
-def test_groups_and_workers_give_the_same_bits(order, dtype, monkeypatch):
-    # groups of agents (computed one after another, or side by side in threads) are batched
-    # models of their own agents: with one torch thread per kernel the results are the bits of
+def test_groups_give_the_same_bits(order, dtype, monkeypatch):
+    # groups of agents (computed one after another) are batched models of their own agents:
+    # with one torch thread per kernel the results are the bits of
     # a single group
     from simstudy import sac
     from simstudy.sac import DQfDLosses
@@ -213,12 +213,12 @@ def test_groups_and_workers_give_the_same_bits(order, dtype, monkeypatch):
     try:
         cfg = SACConfig(dtype=dtype, update_order=order, batch_size=64)
         runs = []
-        for workers, group_bytes in ((1, sac._GROUP_BYTES), (2, sac._GROUP_BYTES),
-                                     (3, sac._GROUP_BYTES), (1, 1)):
-            monkeypatch.setattr(sac, "_GROUP_BYTES", group_bytes)  # 1: one agent per group
+        per_agent = 4 * (cfg.hidden + 1) * cfg.batch_size * (8 if dtype == "float64" else 4)
+        for groups in (1, 2, 3, 5):  # 5: one agent per group
+            monkeypatch.setattr(sac, "_GROUP_BYTES", math.ceil(5 * per_agent / groups))
             model = DiscreteSAC(5, cfg, [np.random.default_rng(60 + i) for i in range(5)],
-                                np.linspace(0.4, 1.0, 5), workers=workers)
-            assert len(model._parts) == (5 if group_bytes == 1 else workers)
+                                np.linspace(0.4, 1.0, 5))
+            assert len(model._parts) == groups
             on = np.array([0.0, 1.0, 0.0, 0.5, 1.0])
             model.losses = DQfDLosses(on, on * 0.3, on * 1e-3, nstep=3)
             _fill(model, np.arange(5), 11, 50)
