@@ -9,7 +9,13 @@ velocity that points to the goal:
 ``v_des = clip(gain * (y_goal - y), -v_cap, v_cap)``; press ``sign(v_des - vy)`` when the mismatch
 is larger than a hysteresis band, and with probability ``lag`` keep the latched key instead of
 reacting (Reddy et al.'s "laggy pilot"), with probability ``noise`` press a random key
-(their "noisy pilot"). Near the goal and slow enough, the participant releases to 0.
+(their "noisy pilot"). Near the goal and slow enough, the participant releases to 0. The state
+the participant reacts to is the delayed one carried forward, by a share of the delay that grows
+with skill (0 for a novice, all of it at skill 1, the expert's "no delay"), through the keys it
+has pressed since: an internal forward model, the lead a practised human operator builds into
+the loop (McRuer). Without it a participant with a 0.4 s delay circles the goal line in a limit
+cycle however long it practises (a good agent and the median asymptotic skill 0.7: 120 points
+per game against the real TL participants' 142-149 in the follow-up's last blocks).
 
 A participant's *skill* ``s`` in [0, 1] sets gain, speed cap, hysteresis, lag and noise. Skill
 grows across blocks as an exponential approach to a personal asymptote (Heathcote, Brown &
@@ -117,6 +123,11 @@ class ControllerParams:
     """within this distance of the goal line, and slow, the key goes to 0 (m)"""
     coast: tuple[float, float] = (0.05, 0.3)
     """probability of pressing 0 ("keep moving") when the velocity is inside the band"""
+    anticipation: tuple[float, float] = (0.0, 1.0)
+    """share of the reaction delay the participant compensates with an internal forward model
+    (the delayed state carried forward by the keys pressed since): a novice reacts to what it
+    sees, a practised player to where its own keys have taken the EE by now (McRuer's human
+    operator adapts its lead to the loop; the expert's anticipation, thesis 5.2.2)"""
 
     def at(self, name: str, skill: np.ndarray) -> np.ndarray:
         lo, hi = getattr(self, name)
@@ -136,6 +147,7 @@ class HumanTeam:
         self.key = np.zeros(self.n, np.int64)  # -1, 0, +1
         self.delay = np.array([p.delay_steps for p in profiles], np.int64)
         self.history = np.zeros((self.n, 3, 2))  # last observations (y, vy), newest first
+        self.key_history = np.zeros((self.n, 2), np.int64)  # keys of the last decisions
         self.skill = np.array([p.skill0 for p in profiles])
         self.pace = np.ones(self.n)  # factor on the speed cap, falls with practice
 
@@ -148,6 +160,7 @@ class HumanTeam:
     def start_game(self, slots: np.ndarray, obs: np.ndarray) -> None:
         """New game: keys released, the delay line filled with the start state."""
         self.key[slots] = 0
+        self.key_history[slots] = 0
         self.history[slots] = obs[:, None, [1, 3]]
 
     def act(self, slots: np.ndarray, obs: np.ndarray,
@@ -162,10 +175,12 @@ class HumanTeam:
         h[:, 1:] = h[:, :-1].copy()
         h[:, 0] = obs[:, [1, 3]]
         self.history[slots] = h
-        seen = h[np.arange(len(slots)), self.delay[slots]]
-        y, vy = seen[:, 0], seen[:, 1]
+        delay = self.delay[slots]
+        seen = h[np.arange(len(slots)), delay]
         s = self.skill[slots]
         prm = self.params
+        y, vy = self._anticipate(seen[:, 0], seen[:, 1], self.key_history[slots], delay,
+                                 prm.at("anticipation", s))
         err = self.goal_y - y
         cap = prm.at("v_cap", s) * self.pace[slots]
         v_des = np.clip(prm.at("gain", s) * err, -cap, cap)
@@ -184,4 +199,19 @@ class HumanTeam:
         key = np.where(noisy, random_key, key)
         switch = np.where(key != self.key[slots], np.floor(u[:, 4] * 25).astype(np.int64), 0)
         self.key[slots] = key
+        self.key_history[slots] = np.column_stack([key, self.key_history[slots, 0]])
         return key, key * self.acceleration, switch
+
+    def _anticipate(self, y: np.ndarray, vy: np.ndarray, keys: np.ndarray, delay: np.ndarray,
+                    share: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The state the participant acts on: the one it saw ``delay`` decisions ago, moved
+        ``share`` of the way to the forward model's prediction of now (the seen state carried
+        through the keys pressed since, oldest first, 0.2 s each at the key's acceleration)."""
+        y_hat, vy_hat = y.copy(), vy.copy()
+        for back in range(int(delay.max(initial=0)), 0, -1):
+            acting = delay >= back
+            acc = keys[:, back - 1] * self.acceleration
+            v_next = vy_hat + acc * 0.2
+            y_hat = np.where(acting, y_hat + 0.1 * (vy_hat + v_next), y_hat)
+            vy_hat = np.where(acting, v_next, vy_hat)
+        return y + share * (y_hat - y), vy + share * (vy_hat - vy)
