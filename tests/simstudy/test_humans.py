@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from simstudy.game import GameConfig, KinematicBackend, TeamGame
-from simstudy.humans import EXPERT, HumanProfile, HumanTeam, sample_profiles
+from simstudy.humans import EXPERT, ControllerParams, HumanProfile, HumanTeam, sample_profiles
 
 
 def test_skill_is_an_exponential_approach_to_the_asymptote():
@@ -57,3 +57,56 @@ def _familiarisation_wins(profile: HumanProfile, games: int = 6) -> float:
 
 def test_expert_steers_the_human_axis_to_the_goal():
     assert _familiarisation_wins(EXPERT) >= 0.8
+
+
+def test_forward_model_carries_the_delayed_state_through_the_keys_pressed_since():
+    team = HumanTeam([HumanProfile(delay_steps=2)] * 3, 0.25, 0.1)
+    y, vy = np.array([0.20, 0.20, 0.20]), np.array([0.0, 0.01, -0.02])
+    keys = np.array([[1, 1], [0, -1], [1, 0]])  # newest first: key of t-1, key of t-2
+    delay = np.array([2, 2, 1])
+    full_y, full_vy = team._anticipate(y, vy, keys, delay, np.ones(3))
+    # by hand: each 0.2 s interval adds a * 0.2 to v and the interval's mean speed * 0.2 to y
+    v1 = 0.0 + 0.1 * 0.2
+    expect_y0 = 0.20 + 0.1 * (0.0 + v1) + 0.1 * (v1 + v1 + 0.02)
+    v_b = 0.01 - 0.02
+    expect_y1 = 0.20 + 0.1 * (0.01 + v_b) + 0.1 * (v_b + v_b)
+    expect_y2 = 0.20 + 0.1 * (-0.02 + 0.0)  # delay 1: only the newest key (+1)
+    np.testing.assert_allclose(full_y, [expect_y0, expect_y1, expect_y2], atol=1e-15)
+    np.testing.assert_allclose(full_vy, [0.04, v_b, 0.0], atol=1e-15)
+    half_y, half_vy = team._anticipate(y, vy, keys, delay, np.full(3, 0.5))
+    np.testing.assert_allclose(half_y, y + 0.5 * (full_y - y), atol=1e-15)
+    np.testing.assert_allclose(half_vy, vy + 0.5 * (full_vy - vy), atol=1e-15)
+    none_y, none_vy = team._anticipate(y, vy, keys, np.zeros(3, np.int64), np.ones(3))
+    assert (none_y == y).all() and (none_vy == vy).all()
+
+
+def _mean_steps(profile: HumanProfile, params: ControllerParams | None = None,
+                games: int = 40) -> float:
+    """Mean steps to the goal of human-only games (the agent's axis starts at the goal)."""
+    cfg = replace(GameConfig(), start_mode="human-axis")
+    game = TeamGame(games, KinematicBackend(games, cfg), cfg)
+    humans = HumanTeam([profile] * games, cfg.goal[1], cfg.human_acceleration, params)
+    rngs = [np.random.default_rng(i) for i in range(games)]
+    slots = np.arange(games)
+    game.reset(slots, rngs)
+    humans.set_block(slots, np.full(games, 12))
+    humans.start_game(slots, game.observe(slots))
+    steps = np.full(games, cfg.max_steps)
+    alive = slots
+    while len(alive):
+        _, acc, switch = humans.act(alive, game.observe(alive), rngs)
+        res = game.step(alive, np.zeros(len(alive), np.int64), acc, switch)
+        steps[alive[res.done]] = res.step[res.done]
+        alive = alive[~res.done]
+    return float(steps.mean())
+
+
+def test_a_practised_participant_with_a_long_delay_settles_on_the_goal_line():
+    # without anticipation (its share set to 0) the 0.4 s delay keeps a practised participant
+    # circling the goal line; with it the participant settles nearly as fast as with no delay
+    # (measured: 11.7 mean steps, 88.9 without anticipation, 12.3 with no delay)
+    practised = HumanProfile(skill0=0.7, skill_inf=0.7, rate=0.0, delay_steps=2)
+    no_lead = ControllerParams(anticipation=(0.0, 0.0))
+    with_lead = _mean_steps(practised)
+    assert with_lead < 0.6 * _mean_steps(practised, no_lead)
+    assert with_lead < 1.5 * _mean_steps(replace(practised, delay_steps=0))
