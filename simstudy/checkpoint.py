@@ -167,21 +167,18 @@ def read_checkpoint_meta(path: str | os.PathLike[str]) -> dict[str, Any]:
 def load_checkpoint(path: str | os.PathLike[str]) -> tuple[dict[str, Any], Any]:
     """``(meta, state)`` of a checkpoint written by :func:`save_checkpoint`.
 
-    Every member's CRC is checked first; arrays are read with ``allow_pickle=False``.
+    Every member's CRC is checked as it is read (one pass over the file); arrays are read
+    with ``allow_pickle=False``.
     Raises :class:`CheckpointError` (one line) when the file is damaged or truncated.
     """
     path = Path(path)
     try:
-        with zipfile.ZipFile(path) as z:
-            bad = z.testzip()
-        if bad is not None:
-            raise ValueError(f"member {bad} fails its CRC check")
-        with np.load(path, allow_pickle=False) as arrays:
-            raw = arrays[_STATE]
-            if not isinstance(raw, bytes):
-                raise ValueError(f"{_STATE} is not text")
-            doc = json.loads(raw)
-            return doc["meta"], _decode(doc["state"], arrays)
+        with zipfile.ZipFile(path) as z:  # ZipFile.read checks each member's CRC
+            doc = json.loads(z.read(_STATE))
+            arrays = {name.removesuffix(".npy"): np.lib.format.read_array(
+                          io.BytesIO(z.read(name)), allow_pickle=False)
+                      for name in z.namelist() if name.startswith("arrays/")}
+        return doc["meta"], _decode(doc["state"], arrays)
     except (OSError, EOFError, zipfile.BadZipFile, zlib.error, KeyError, ValueError,
             TypeError, IndexError, RuntimeError) as e:
         raise _damaged(path, _reason(e)) from None

@@ -6,6 +6,7 @@ from __future__ import annotations
 import enum
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 import pandas as pd
@@ -112,9 +113,9 @@ class ItemMatrix:
         """The column index of an item."""
         return self.items.index(item_id)
 
-    @property
+    @cached_property
     def scored(self) -> list[int]:
-        """Column indices of the items some item-based subscale uses."""
+        """Column indices of the items some item-based subscale uses (computed once)."""
         used = {it.id for it in self.instrument.scored_items}
         return [j for j, i in enumerate(self.items) if i in used]
 
