@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import io
+import itertools
 from datetime import date, datetime, time
 from pathlib import Path
 
@@ -31,10 +32,11 @@ def sniff_delimiter(text: str) -> str:
     return best if counts[best] else ","
 
 
-def parse_csv(text: str, delimiter: str, name: str) -> Rows:
-    """Rows of a CSV text (every cell a string)."""
+def parse_csv(text: str, delimiter: str, name: str, limit: int | None = None) -> Rows:
+    """Rows of a CSV text (every cell a string); only the first ``limit`` rows if given."""
+    reader = csv.reader(io.StringIO(text, newline=""), delimiter=delimiter)
     try:
-        return [list(r) for r in csv.reader(io.StringIO(text, newline=""), delimiter=delimiter)]
+        return [list(r) for r in itertools.islice(reader, limit)]
     except csv.Error as e:
         raise DataError(f"{name}: not a readable CSV file ({e}); check that it is a "
                         "text export of the survey tool") from None

@@ -65,13 +65,14 @@ def _read_text_rows(path: Path, requested: Dialect | None, encoding: str | None,
         raise DataError(f"cannot read {path}: {e}") from None
     text, used_encoding, bad_offsets = decode(raw, encoding, path.name)
     used_delim = delimiter or sniff_delimiter(text)
-    rows = parse_csv(text, used_delim, path.name)
     notes = ([] if used_encoding in ("utf-8", "utf-8-sig")
              else [f"{path.name}: not UTF-8; decoded as {used_encoding}"])
-    first = _header_texts(rows[0]) if rows else []
-    spec = requested or detect_dialect(Preview.of(first, rows))
-    if spec.empty_is_not_shown:
-        rows = parse_csv_keep_null(text, used_delim)
+    spec = requested
+    if spec is None:  # the tool from the rows a Preview looks at
+        head = parse_csv(text, used_delim, path.name, limit=3)
+        spec = detect_dialect(Preview.of(_header_texts(head[0]) if head else [], head))
+    rows = (parse_csv_keep_null(text, used_delim) if spec.empty_is_not_shown
+            else parse_csv(text, used_delim, path.name))
     problems: list[ReadProblem] = []
     if bad_offsets and rows:
         rows = report_stray_bytes(rows, bad_offsets, path.name, problems)
