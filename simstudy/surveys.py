@@ -43,7 +43,7 @@ from datetime import datetime, timedelta
 
 import numpy as np
 
-from hrcstats.instruments import Form, Instrument, load_form, load_instrument
+from hrcstats.instruments import Form, Instrument, load_form
 from hrcstats.manifest import Survey
 from simstudy.records import StudyRecords
 
@@ -191,7 +191,7 @@ def _xlsx_bytes(sheet: str, header: list[str], rows: list[list[object]],
 
 def _form(form_id: str) -> tuple[Form, dict[str, Instrument]]:
     form = load_form(form_id)
-    return form, {inst.id: inst for inst in map(load_instrument, form.instruments)}
+    return form, form.loaded
 
 
 def survey_exports(records: StudyRecords, seed: int) -> list[SurveyExport]:
@@ -237,7 +237,7 @@ def survey_exports(records: StudyRecords, seed: int) -> list[SurveyExport]:
         cells.update({f"gaais:{k}": gaais.scale.anchor_label(v, "el")
                       for k, v in gaais_a.items()})
         rows1.append([cells[c] for c in q1_form.columns])
-    q1 = _xlsx_bytes(_SHEET, list(q1_form.header_row(q1_insts)), rows1,
+    q1 = _xlsx_bytes(_SHEET, list(q1_form.header_row()), rows1,
                      when=sessions[-1] + timedelta(days=1))
 
     # Judgement of control after each test block: one form response per block ------------------
@@ -257,7 +257,7 @@ def survey_exports(records: StudyRecords, seed: int) -> list[SurveyExport]:
             cells = {"timestamp": stamp, "participant": records.ids[i],
                      "occasion": block_label[b], "joc:joc": rating}
             rows_joc.append([cells[c] for c in joc_form.columns])
-    joc_data = _csv_bytes(list(joc_form.header_row(_form("thesis-joc")[1])), rows_joc)
+    joc_data = _csv_bytes(list(joc_form.header_row()), rows_joc)
 
     # Questionnaire 2 at the end -----------------------------------------------------------
     rows2: list[list[object]] = []
@@ -279,7 +279,7 @@ def survey_exports(records: StudyRecords, seed: int) -> list[SurveyExport]:
                       q2.scale.anchor_label(q2_a[item.id], "el") if item.type == "likert"
                       else extras[item.id] for item in q2.items})
         rows2.append([cells[c] for c in q2_form.columns])
-    q2_data = _csv_bytes(list(q2_form.header_row(q2_insts)), rows2)
+    q2_data = _csv_bytes(list(q2_form.header_row()), rows2)
     return [SurveyExport(Survey("surveys/questionnaire1.xlsx", {"form": q1_form.id}), q1),
             SurveyExport(Survey("surveys/joc.csv", {"form": joc_form.id}), joc_data),
             SurveyExport(Survey("surveys/questionnaire2.csv", {"form": q2_form.id}), q2_data)]

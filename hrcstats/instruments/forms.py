@@ -72,6 +72,8 @@ class Form:
         Where the form's facts come from; remarks for users.
     path
         The file it was loaded from.
+    loaded
+        Instrument id -> the instrument, for every instrument of the form (loaded with it).
     """
 
     id: str
@@ -91,15 +93,11 @@ class Form:
     headers: dict[str, str] = field(default_factory=dict)
     timestamp_header: str = "Timestamp"
     path: Path | None = None
+    loaded: dict[str, Instrument] = field(default_factory=dict, compare=False, repr=False)
 
-    def header_row(self, instruments: dict[str, Instrument]) -> tuple[str, ...]:
-        """The header row an export of this form has (what a simulated export writes).
-
-        Parameters
-        ----------
-        instruments
-            Instrument id -> instrument, for every instrument of the form.
-        """
+    def header_row(self) -> tuple[str, ...]:
+        """The header row an export of this form has (what a simulated export writes)."""
+        instruments = self.loaded
         out = []
         for col in self.columns:
             if col == "timestamp":
@@ -344,4 +342,5 @@ def _load_form_path(path: Path, _mtime: int) -> Form:
         sources=tuple(raw.get("sources", ())), notes=tuple(raw.get("notes", ())),
         language=strings["language"] or "en", headers=headers,
         timestamp_header=strings["timestamp_header"] or "Timestamp", path=path,
+        loaded=insts,
     )

@@ -92,18 +92,13 @@ class _Responses:
 # --------------------------------------------------------------------------- 1. the export
 
 
-def _form_instruments(form: Form) -> dict[str, Instrument]:
-    insts = (load_instrument(ref) for ref in form.instruments)
-    return {inst.id: inst for inst in insts}
-
-
 def _find_form(table: SurveyTable, form: Form | None, instruments: Sequence[object],
                log: _Log) -> Form | None:
     """The form given, else (when no instruments are given either) the shipped form whose
     item texts are the headers."""
     if instruments or form is not None:
         return form
-    found, why = detect_form(table, [(f, _form_instruments(f))
+    found, why = detect_form(table, [(f, f.loaded)
                                      for f in map(load_form, available_forms())])
     if found is None:
         raise DataError(f"{log.name}: give the instruments to score (--instrument ipip50 ...) "
@@ -116,8 +111,10 @@ def _find_form(table: SurveyTable, form: Form | None, instruments: Sequence[obje
 
 def _instruments(refs: Sequence[str | os.PathLike[str] | Instrument], form: Form | None
                  ) -> dict[str, Instrument]:
+    if not refs and form is not None:
+        return dict(form.loaded)
     insts: dict[str, Instrument] = {}
-    for ref in refs or (form.instruments if form is not None else ()):
+    for ref in refs:
         inst = ref if isinstance(ref, Instrument) else load_instrument(ref)
         insts[inst.id] = inst
     if not insts:
@@ -131,7 +128,7 @@ def _with_form(table: SurveyTable, form: Form | None, insts: Mapping[str, Instru
     column order)."""
     if form is None or get_dialect(table.dialect).to_wide is not None:
         return opts
-    fm = match_form(table, form, _form_instruments(form))
+    fm = match_form(table, form, form.loaded)
     log.notes.extend(fm.notes)
     return _Options(
         participant_column=(opts.participant_column or fm.participant_column

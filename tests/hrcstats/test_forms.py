@@ -397,9 +397,8 @@ def test_a_row_with_a_field_too_many_or_too_few_is_a_problem_not_a_shift(tmp_pat
 
 
 def test_a_forms_header_row_is_the_real_exports():
-    from hrcstats.instruments import load_instrument
     q1 = load_form("thesis-q1")
-    header = q1.header_row({i: load_instrument(i) for i in q1.instruments})
+    header = q1.header_row()
     assert list(header) == ["Timestamp", TEXTS["participant_header"], *TEXTS["demographics"],
                             *[f" [{t}]" for t in TEXTS["ipip"]], *TEXTS["pvq"], *TEXTS["ai"],
                             *[f"{t} [Α:]" for t in TEXTS["gaais"]]]
@@ -515,9 +514,8 @@ def test_a_surveys_entry_names_a_form_file_relative_to_the_study(tmp_path):
         'format = "hrcstats-form/1"\nid = "joc-en"\ntitle = "JoC"\ninstruments = ["joc"]\n'
         'participant_column = "Code"\noccasion_column = "Block"\n'
         'columns = ["participant", "occasion", "joc:joc"]\n', encoding="utf-8")
-    from hrcstats.instruments import load_instrument
     # the question as the shipped JoC form heads it
-    question = load_form("thesis-joc").header_row({"joc": load_instrument("joc")})[-1]
+    question = load_form("thesis-joc").header_row()[-1]
     path = _write_csv(tmp_path / "joc.csv", ["Code", "Block", question],
                       [["P1", "Baseline", "3"], ["P1", "2", "5"], ["P2", "Baseline", "4"]])
     res = score_study_surveys([{"file": path, "form": "forms/joc-en.toml"}],
