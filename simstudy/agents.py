@@ -10,18 +10,19 @@ depend on which other conditions share the study.
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import fields
 from typing import Any, Literal
 
 import numpy as np
 
 from simstudy.policy import Policy
-from simstudy.sac import DiscreteSAC, DQfDLosses, SACConfig
+from simstudy.records import SESSION_FIELDS
+from simstudy.sac import DiscreteSAC, DQfDLosses, SACConfig, SessionStats
 
-__all__ = ["SESSION_FIELDS", "TeamAgents"]
+__all__ = ["TeamAgents"]
 
-SESSION_FIELDS = ("critic_loss", "actor_loss", "alpha", "entropy", "gail_critic_loss",
-                  "discriminator_loss", "discriminator_accuracy")
-"""Per-team statistics of an offline session (NaN where a condition has no such quantity)."""
+SAC_FIELDS = tuple(f.name for f in fields(SessionStats) if f.name != "updates")
+"""The :data:`~simstudy.records.SESSION_FIELDS` an offline session of the SAC agents yields."""
 
 
 class TeamAgents:
@@ -149,7 +150,7 @@ class TeamAgents:
         if self.sac is not None:
             stats = self.sac.train(updates, on_chunk=on_chunk,
                                    demo_share=demo_share[self.sac_slots])
-            for f in ("critic_loss", "actor_loss", "alpha", "entropy"):
+            for f in SAC_FIELDS:
                 out[f][self.sac_slots] = getattr(stats, f)
         if self.amac is not None:
             stats = self.amac.train(updates, on_chunk=on_chunk)

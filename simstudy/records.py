@@ -15,7 +15,8 @@ import numpy as np
 
 from simstudy.humans import HumanProfile
 
-__all__ = ["GAME_FIELDS", "SESSION_RECORD_FIELDS", "STEP_FIELDS", "StudyRecords"]
+__all__ = ["GAME_FIELDS", "SESSION_FIELDS", "SESSION_RECORD_FIELDS", "STEP_FIELDS",
+           "StudyRecords"]
 
 STEP_FIELDS = ("x", "y", "vx", "vy", "x_next", "y_next", "vx_next", "vy_next", "human_action",
                "agent_action", "human_acc", "agent_acc", "reward", "expert_acted")
@@ -25,9 +26,11 @@ GAME_FIELDS = ("phase", "block", "game", "outcome", "reward_sum", "steps", "dura
                "distance_m", "start_x", "start_y", "t_start")
 """Keys of a game record (``t_start``: seconds since the participant's start, for log times)."""
 
-SESSION_RECORD_FIELDS = ("session", "updates", "critic_loss", "actor_loss", "alpha", "entropy",
-                         "gail_critic_loss", "discriminator_loss", "discriminator_accuracy",
-                         "demo_share", "t_start")
+SESSION_FIELDS = ("critic_loss", "actor_loss", "alpha", "entropy", "gail_critic_loss",
+                  "discriminator_loss", "discriminator_accuracy")
+"""Per-team statistics of an offline session (NaN where a condition has no such quantity)."""
+
+SESSION_RECORD_FIELDS = ("session", "updates", *SESSION_FIELDS, "demo_share", "t_start")
 """Keys of an offline-session record."""
 
 

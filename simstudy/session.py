@@ -16,12 +16,12 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 
-from simstudy.agents import SESSION_FIELDS, TeamAgents
+from simstudy.agents import TeamAgents
 from simstudy.config import Condition, StudyConfig
 from simstudy.game import AGENT_ACCELERATIONS, Backend, KinematicBackend, TeamGame
 from simstudy.humans import HumanProfile, HumanTeam, sample_profiles
 from simstudy.policy import Policy
-from simstudy.records import StudyRecords
+from simstudy.records import SESSION_FIELDS, StudyRecords
 
 __all__ = ["AgentModel", "Session", "familiarisation_game", "make_backend", "stages"]
 
