@@ -11,11 +11,12 @@ is larger than a hysteresis band, and with probability ``lag`` keep the latched 
 reacting (Reddy et al.'s "laggy pilot"), with probability ``noise`` press a random key
 (their "noisy pilot"). Near the goal and slow enough, the participant releases to 0. The state
 the participant reacts to is the delayed one carried forward, by a share of the delay that grows
-with skill (0 for a novice, all of it at skill 1, the expert's "no delay"), through the keys it
-has pressed since: an internal forward model, the lead a practised human operator builds into
-the loop (McRuer). Without it a participant with a 0.4 s delay circles the goal line in a limit
-cycle however long it practises (a good agent and the median asymptotic skill 0.7: 120 points
-per game against the real TL participants' 142-149 in the follow-up's last blocks).
+with practice (none at first, all of it once the personal learning is done, as the expert's "no
+delay"), through the keys it has pressed since: an internal forward model, the lead a practised
+human operator builds into the loop (McRuer). Without it a participant with a 0.4 s delay circles
+the goal line in a limit cycle however long it practises (a good agent and the median asymptotic
+skill 0.7: 120 points per game against the real TL participants' 142-149 in the follow-up's
+last blocks).
 
 A participant's *skill* ``s`` in [0, 1] sets gain, speed cap, hysteresis, lag and noise. Skill
 grows across blocks as an exponential approach to a personal asymptote (Heathcote, Brown &
@@ -123,11 +124,16 @@ class ControllerParams:
     """within this distance of the goal line, and slow, the key goes to 0 (m)"""
     coast: tuple[float, float] = (0.05, 0.3)
     """probability of pressing 0 ("keep moving") when the velocity is inside the band"""
-    anticipation: tuple[float, float] = (0.0, 1.0)
-    """share of the reaction delay the participant compensates with an internal forward model
-    (the delayed state carried forward by the keys pressed since): a novice reacts to what it
-    sees, a practised player to where its own keys have taken the EE by now (McRuer's human
-    operator adapts its lead to the loop; the expert's anticipation, thesis 5.2.2)"""
+    anticipation_onset: float = 3.0
+    """the share of the reaction delay the participant compensates with an internal forward
+    model (the delayed state carried forward by the keys pressed since) is
+    ``progress ** anticipation_onset``: none before practice, all of it once the personal
+    learning is done (the expert's "no delay"). McRuer's human operator builds such lead into
+    the loop with practice; the forward model comes after the basic control, hence the power:
+    3 leaves the population's baseline with a uniformly random agent where it was without
+    anticipation (median 7.5 against 7.2 points per game; the real baselines' medians are 0-6)
+    while practised participants with a trained partner score as with full anticipation (143.9
+    in the last test block of the follow-up; the real TL group 142-149)"""
 
     def at(self, name: str, skill: np.ndarray) -> np.ndarray:
         lo, hi = getattr(self, name)
@@ -150,12 +156,15 @@ class HumanTeam:
         self.key_history = np.zeros((self.n, 2), np.int64)  # keys of the last decisions
         self.skill = np.array([p.skill0 for p in profiles])
         self.pace = np.ones(self.n)  # factor on the speed cap, falls with practice
+        self.lead = np.zeros(self.n)  # share of the delay the forward model compensates
 
     def set_block(self, slots: np.ndarray, blocks: np.ndarray) -> None:
         """Set the skill and pace of ``slots`` for the blocks they are playing."""
         for s, b in zip(slots, blocks, strict=True):
             self.skill[s] = self.profiles[s].skill(int(b))
-            self.pace[s] = 1.0 - self.params.pace_drop * self.profiles[s].progress(int(b))
+            progress = self.profiles[s].progress(int(b))
+            self.pace[s] = 1.0 - self.params.pace_drop * progress
+            self.lead[s] = progress ** self.params.anticipation_onset
 
     def start_game(self, slots: np.ndarray, obs: np.ndarray) -> None:
         """New game: keys released, the delay line filled with the start state."""
@@ -180,7 +189,7 @@ class HumanTeam:
         s = self.skill[slots]
         prm = self.params
         y, vy = self._anticipate(seen[:, 0], seen[:, 1], self.key_history[slots], delay,
-                                 prm.at("anticipation", s))
+                                 self.lead[slots])
         err = self.goal_y - y
         cap = prm.at("v_cap", s) * self.pace[slots]
         v_des = np.clip(prm.at("gain", s) * err, -cap, cap)

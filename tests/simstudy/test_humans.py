@@ -102,11 +102,22 @@ def _mean_steps(profile: HumanProfile, params: ControllerParams | None = None,
 
 
 def test_a_practised_participant_with_a_long_delay_settles_on_the_goal_line():
-    # without anticipation (its share set to 0) the 0.4 s delay keeps a practised participant
-    # circling the goal line; with it the participant settles nearly as fast as with no delay
-    # (measured: 11.7 mean steps, 88.9 without anticipation, 12.3 with no delay)
-    practised = HumanProfile(skill0=0.7, skill_inf=0.7, rate=0.0, delay_steps=2)
-    no_lead = ControllerParams(anticipation=(0.0, 0.0))
-    with_lead = _mean_steps(practised)
-    assert with_lead < 0.6 * _mean_steps(practised, no_lead)
-    assert with_lead < 1.5 * _mean_steps(replace(practised, delay_steps=0))
+    # without anticipation the 0.4 s delay keeps a practised participant circling the goal
+    # line; with it (learning done: the whole delay compensated) the participant settles nearly
+    # as fast as with no delay. Full speed (no pace drop) so that the delay is what differs.
+    # Measured: 13.7 mean steps, 88.9 without anticipation, 12.3 with no delay.
+    practised = HumanProfile(skill0=0.7, skill_inf=0.7, rate=1.0, delay_steps=2)
+    assert practised.progress(12) ** 3 > 0.9999
+    lead = ControllerParams(pace_drop=0.0)
+    no_lead = ControllerParams(pace_drop=0.0, anticipation_onset=1e9)  # progress < 1: none
+    with_lead = _mean_steps(practised, lead)
+    assert with_lead < 0.2 * _mean_steps(practised, no_lead)
+    assert with_lead < 1.2 * _mean_steps(replace(practised, delay_steps=0), lead)
+
+
+def test_anticipation_grows_with_practice():
+    profile = HumanProfile(skill0=0.2, skill_inf=0.8, rate=0.35, delay_steps=1)
+    team = HumanTeam([profile] * 3, 0.25, 0.1)
+    team.set_block(np.arange(3), np.array([1, 2, 16]))
+    np.testing.assert_allclose(team.lead, [profile.progress(b) ** 3 for b in (1, 2, 16)])
+    assert team.lead[0] == 0.0 and team.lead[1] < 0.03 and team.lead[2] > 0.98
