@@ -3,8 +3,9 @@
 For each simulated study (one per seed), per test block: the real participants' block mean
 scores of each group (min, median, max) beside the simulated group's median and whether it falls
 inside the real range; the simulated expert's block means beside the real expert runs'; whether
-the transfer group is ahead in the last block; then the human-side calibration targets of the
-no-transfer group (command-switch rate, mean |vy|, median steps to win).
+the transfer group is ahead in the last block; then the human-side calibration targets of each
+group beside its real counterpart (command-switch rate, mean |vy|, median steps to win, median
+step at which a won game first comes within 1 cm of the goal line on the human's axis).
 
 Usage (from the repository root)::
 
@@ -79,22 +80,27 @@ def _blocks(games: pd.DataFrame) -> pd.DataFrame:
     return g.groupby(["participant", "block"], observed=True)["score"].mean().unstack()
 
 
-def human_metrics(steps: pd.DataFrame, games: pd.DataFrame) -> pd.DataFrame:
+def human_metrics(steps: pd.DataFrame, games: pd.DataFrame, goal_y: float) -> pd.DataFrame:
     """Per block: switch rate of the human's command, share of non-zero commands, mean |vy|,
-    median steps of won games (test games only)."""
+    median steps of won games, and the median step of a won game at which the EE first comes
+    within 1 cm of the goal on the human's axis (test games only)."""
     s = steps[steps["phase"] == "test"].sort_values(["participant", "game", "step"])
     cmd = np.sign(s["human_action"].to_numpy())
     same_game = (s["game"].to_numpy()[1:] == s["game"].to_numpy()[:-1]) & (
         s["participant"].to_numpy()[1:] == s["participant"].to_numpy()[:-1])
     switch = np.r_[False, (cmd[1:] != cmd[:-1]) & same_game]
     s = s.assign(switch=switch, nonzero=cmd != 0, speed=s["vy"].abs(),
-                 first=~np.r_[False, same_game])
+                 first=~np.r_[False, same_game], near=(s["y"] - goal_y).abs() < 0.01)
+    reach = (s[s["near"]].groupby(["participant", "game"], observed=True)["step"].min()
+             .rename("reach_step").reset_index())
     s = s[~s["first"]]
     out = s.groupby("block", observed=True).agg(
         switch_rate=("switch", "mean"), nonzero=("nonzero", "mean"),
         mean_abs_vy=("speed", "mean"))
     g = games[(games["phase"] == "test") & (games["outcome"] == "win")]
     out["median_steps_win"] = g.groupby("block", observed=True)["steps"].median()
+    won = g[["participant", "game", "block"]].merge(reach, on=["participant", "game"])
+    out["median_step_goal_line"] = won.groupby("block", observed=True)["reach_step"].median()
     return out
 
 
@@ -251,13 +257,20 @@ def main() -> None:
 
                 real = load_study(write_real_study_toml(tmp / "realh", REAL_STUDY[args.preset],
                                                         _shared()))
-                notl = sim.games["group"] == "NoTL"
-                rh = human_metrics(real.steps[real.steps["group"] == "NoTL"],
-                                   real.games[real.games["group"] == "NoTL"])
-                sh = human_metrics(sim.steps[sim.steps["group"] == "NoTL"], sim.games[notl])
-                print("\nHuman-side targets per test block (real No-TL vs simulated NoTL)")
-                print(rh.add_prefix("real_").join(sh.add_prefix("sim_")).round(3).to_string())
-
+                for group in sim.groups:
+                    role = ROLE.get(group)
+                    if role not in real.groups:
+                        continue
+                    rh = human_metrics(real.steps[real.steps["group"] == role],
+                                       real.games[real.games["group"] == role],
+                                       real.design.goal[1])
+                    sh = human_metrics(sim.steps[sim.steps["group"] == group],
+                                       sim.games[sim.games["group"] == group],
+                                       sim.design.goal[1])
+                    print(f"\nHuman-side targets per test block (real {role} vs simulated "
+                          f"{group})")
+                    print(rh.add_prefix("real_").join(sh.add_prefix("sim_")).round(3)
+                          .to_string())
 
 if __name__ == "__main__":
     main()
