@@ -22,9 +22,13 @@ A participant's *skill* ``s`` in [0, 1] sets gain, speed cap, hysteresis, lag an
 grows across blocks as an exponential approach to a personal asymptote (Heathcote, Brown &
 Mewhort 2000): ``s_b = s_inf - (s_inf - s_0) exp(-rate (b - 1))``. The same learning progress
 lowers the speed cap (``pace_drop``): participants learn not to rush ahead of the agent. The
-defaults are calibrated against the real No-TL participants of the main study
-(``benchmarks/calibration.py`` prints the comparison): command-switch rates rising from about
-0.16 to 0.22 per step, mean |vy| falling from 0.049 to 0.033 m/s.
+controller's defaults were calibrated, before anticipation, against the real No-TL participants
+of the main study (``benchmarks/calibration.py`` prints the comparison): command-switch rates
+rising from about 0.16 to 0.22 per step, mean |vy| falling from 0.049 to 0.033 m/s. With
+anticipation the practised participants settle on the goal line and release the key there more
+than real people do (main study, MuJoCo seed 0, last three test blocks: non-zero commands
+0.65-0.69 of the steps against the real 0.85-0.93, switch rate 0.27-0.36 against 0.22-0.30, mean
+|vy| 0.019-0.024 against 0.026-0.033 m/s): the release and hysteresis settings await refitting.
 
 Latent traits (Big Five, attitude to AI) are drawn per participant; they shift skill and
 learning a little and produce the questionnaire answers of :mod:`simstudy.surveys`.
