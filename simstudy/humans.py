@@ -27,7 +27,7 @@ of the main study (``benchmarks/calibration.py`` prints the comparison): command
 rising from about 0.16 to 0.22 per step, mean |vy| falling from 0.049 to 0.033 m/s. With
 anticipation the practised participants settle on the goal line and release the key there more
 than real people do (main study, MuJoCo seed 0, last three test blocks: non-zero commands
-0.65-0.69 of the steps against the real 0.85-0.93, switch rate 0.27-0.36 against 0.22-0.30, mean
+0.65-0.72 of the steps against the real 0.85-0.93, switch rate 0.27-0.36 against 0.22-0.30, mean
 |vy| 0.019-0.024 against 0.026-0.033 m/s): the release and hysteresis settings await refitting.
 
 Latent traits (Big Five, attitude to AI) are drawn per participant; they shift skill and
