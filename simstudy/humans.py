@@ -42,6 +42,9 @@ import numpy as np
 
 __all__ = ["EXPERT", "HumanProfile", "HumanTeam", "sample_profiles"]
 
+DECISION_S = 0.2
+"""Time between two decisions (s): the game's step, at which keys are chosen and observed."""
+
 TRAITS = ("extraversion", "agreeableness", "conscientiousness", "neuroticism", "openness",
           "ai_attitude", "gaming")
 """Latent traits on a standard-normal scale."""
@@ -158,13 +161,14 @@ class HumanTeam:
         self.key = np.zeros(self.n, np.int64)  # -1, 0, +1
         self.delay = np.array([p.delay_steps for p in profiles], np.int64)
         self.history = np.zeros((self.n, 3, 2))  # last observations (y, vy), newest first
-        self.key_history = np.zeros((self.n, 2), np.int64)  # keys of the last decisions
+        # keys of the last decisions, newest first: one per observation the delay can reach back
+        self.key_history = np.zeros((self.n, self.history.shape[1] - 1), np.int64)
         self.skill = np.array([p.skill0 for p in profiles])
         self.pace = np.ones(self.n)  # factor on the speed cap, falls with practice
         self.lead = np.zeros(self.n)  # share of the delay the forward model compensates
 
     def set_block(self, slots: np.ndarray, blocks: np.ndarray) -> None:
-        """Set the skill and pace of ``slots`` for the blocks they are playing."""
+        """Set the skill, pace and anticipation of ``slots`` for the blocks they are playing."""
         for s, b in zip(slots, blocks, strict=True):
             self.skill[s] = self.profiles[s].skill(int(b))
             progress = self.profiles[s].progress(int(b))
@@ -213,19 +217,19 @@ class HumanTeam:
         key = np.where(noisy, random_key, key)
         switch = np.where(key != self.key[slots], np.floor(u[:, 4] * 25).astype(np.int64), 0)
         self.key[slots] = key
-        self.key_history[slots] = np.column_stack([key, self.key_history[slots, 0]])
+        self.key_history[slots] = np.column_stack([key, self.key_history[slots, :-1]])
         return key, key * self.acceleration, switch
 
     def _anticipate(self, y: np.ndarray, vy: np.ndarray, keys: np.ndarray, delay: np.ndarray,
                     share: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """The state the participant acts on: the one it saw ``delay`` decisions ago, moved
         ``share`` of the way to the forward model's prediction of now (the seen state carried
-        through the keys pressed since, oldest first, 0.2 s each at the key's acceleration)."""
+        through the keys pressed since, oldest first, one decision each at the key's
+        acceleration)."""
         y_hat, vy_hat = y.copy(), vy.copy()
         for back in range(int(delay.max(initial=0)), 0, -1):
             acting = delay >= back
-            acc = keys[:, back - 1] * self.acceleration
-            v_next = vy_hat + acc * 0.2
-            y_hat = np.where(acting, y_hat + 0.1 * (vy_hat + v_next), y_hat)
+            v_next = vy_hat + keys[:, back - 1] * self.acceleration * DECISION_S
+            y_hat = np.where(acting, y_hat + 0.5 * DECISION_S * (vy_hat + v_next), y_hat)
             vy_hat = np.where(acting, v_next, vy_hat)
         return y + share * (y_hat - y), vy + share * (vy_hat - vy)

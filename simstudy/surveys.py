@@ -43,7 +43,7 @@ from datetime import datetime, timedelta
 
 import numpy as np
 
-from hrcstats.instruments import Form, Instrument, load_form
+from hrcstats.instruments import Instrument, load_form
 from hrcstats.manifest import Survey
 from simstudy.records import StudyRecords
 
@@ -189,11 +189,6 @@ def _xlsx_bytes(sheet: str, header: list[str], rows: list[list[object]],
     return out.getvalue()
 
 
-def _form(form_id: str) -> tuple[Form, dict[str, Instrument]]:
-    form = load_form(form_id)
-    return form, form.loaded
-
-
 def survey_exports(records: StudyRecords, seed: int) -> list[SurveyExport]:
     """The three survey exports of the simulated participants, answered as the module says."""
     rng = np.random.default_rng([seed, 20_240_101])
@@ -202,11 +197,13 @@ def survey_exports(records: StudyRecords, seed: int) -> list[SurveyExport]:
     # one session per participant: two a day, at 10:00 and 14:30
     sessions = [_FIRST_SESSION + timedelta(days=i // 2, hours=4.5 * (i % 2)) for i in range(n)]
     traits = [p.traits for p in records.profiles]
-    q1_form, q1_insts = _form("thesis-q1")
+    q1_form = load_form("thesis-q1")
+    q1_insts = q1_form.loaded
     ipip, pvq, gaais = (q1_insts[i] for i in ("ipip50", "pvq21", "gaais"))
     demographics = q1_insts["demographics"]
-    joc_form, _ = _form("thesis-joc")
-    q2_form, q2_insts = _form("thesis-q2")
+    joc_form = load_form("thesis-joc")
+    q2_form = load_form("thesis-q2")
+    q2_insts = q2_form.loaded
     q2 = q2_insts["hrc_questionnaire2"]
 
     # Questionnaire 1 ------------------------------------------------------------------

@@ -190,9 +190,8 @@ def missing_effects(inst: Instrument, missing: set[str], optional: Sequence[str]
 
 def _unanswered(m: ItemMatrix, u: int) -> set[str]:
     """The scored items of response ``u`` that count as unanswered."""
-    scored = m.scored
-    bad = np.isin(m.status[u, scored], _UNANSWERED)
-    return {m.items[scored[k]] for k in np.flatnonzero(bad)}
+    bad = np.isin(m.status[u, m.scored], _UNANSWERED)
+    return {m.items[m.scored[k]] for k in np.flatnonzero(bad)}
 
 
 def _answer_problem(m: ItemMatrix, u: int, j: int, name: str, effects: str) -> SurveyProblem:
