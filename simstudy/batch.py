@@ -68,11 +68,15 @@ class BatchStudy:
     """its seed"""
 
 
+def _fixed_part(cfg: StudyConfig) -> dict[str, Any]:
+    """The configuration without :data:`_FREE_FIELDS`, as ``asdict`` values."""
+    return asdict(replace(cfg, participants=1, title=""))
+
+
 def batch_key(cfg: StudyConfig) -> str:
     """A key that is equal for exactly the configurations that can share a batch: everything
     but :data:`_FREE_FIELDS`."""
-    free = replace(cfg, participants=1, title="")
-    return json.dumps(asdict(free), sort_keys=True, default=str)
+    return json.dumps(_fixed_part(cfg), sort_keys=True, default=str)
 
 
 def _difference(a: Any, b: Any, path: str) -> tuple[str, Any, Any] | None:
@@ -104,9 +108,9 @@ def check_batchable(configs: Sequence[StudyConfig]) -> None:
     """
     if not configs:
         raise SimStudyError("a batch needs at least one study")
-    first = asdict(replace(configs[0], participants=1, title=""))
+    first = _fixed_part(configs[0])
     for k, cfg in enumerate(configs[1:], start=2):
-        found = _difference(first, asdict(replace(cfg, participants=1, title="")), "")
+        found = _difference(first, _fixed_part(cfg), "")
         if found is not None:
             where, a, b = found
             values = "" if isinstance(a, dict | list) else f" ({a!r} and {b!r})"
