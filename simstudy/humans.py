@@ -8,27 +8,25 @@ velocity that points to the goal:
 
 ``v_des = clip(gain * (y_goal - y), -v_cap, v_cap)``; press ``sign(v_des - vy)`` when the mismatch
 is larger than a hysteresis band, and with probability ``lag`` keep the latched key instead of
-reacting (Reddy et al.'s "laggy pilot"), with probability ``noise`` press a random key
-(their "noisy pilot"). Near the goal and slow enough, the participant releases to 0. The state
+reacting (Reddy et al.'s "laggy pilot"), with probability ``noise`` press a random direction key
+(their "noisy pilot"). Inside the band the latched key is kept, and only rarely (``coast``) the
+0 key pressed: real participants almost always hold a direction key (0 in 1-5 % of the
+follow-up's test steps) and hover about the goal line by switching between the two. The state
 the participant reacts to is the delayed one carried forward, by a share of the delay that grows
 with practice (none at first, all of it once the personal learning is done, as the expert's "no
 delay"), through the keys it has pressed since: an internal forward model, the lead a practised
 human operator builds into the loop (McRuer). Without it a participant with a 0.4 s delay circles
-the goal line in a limit cycle however long it practises (a good agent and the median asymptotic
-skill 0.7: 120 points per game against the real TL participants' 142-149 in the follow-up's
-last blocks).
+the goal line in a wide limit cycle however long it practises.
 
 A participant's *skill* ``s`` in [0, 1] sets gain, speed cap, hysteresis, lag and noise. Skill
 grows across blocks as an exponential approach to a personal asymptote (Heathcote, Brown &
 Mewhort 2000): ``s_b = s_inf - (s_inf - s_0) exp(-rate (b - 1))``. The same learning progress
 lowers the speed cap (``pace_drop``): participants learn not to rush ahead of the agent. The
-controller's defaults were calibrated, before anticipation, against the real No-TL participants
-of the main study (``benchmarks/calibration.py`` prints the comparison): command-switch rates
-rising from about 0.16 to 0.22 per step, mean |vy| falling from 0.049 to 0.033 m/s. With
-anticipation the practised participants settle on the goal line and release the key there more
-than real people do (main study, MuJoCo seed 0, last three test blocks: non-zero commands
-0.65-0.72 of the steps against the real 0.85-0.93, switch rate 0.27-0.36 against 0.22-0.30, mean
-|vy| 0.019-0.024 against 0.026-0.033 m/s): the release and hysteresis settings await refitting.
+controller's settings were fitted, with anticipation on, to the human side of the real logs
+(``benchmarks/human_model.py`` prints both): the population with a uniformly random agent in its
+baseline block and with a trained agent in later blocks, and the expert, against the real
+baselines, the real TL groups' later blocks and the real expert runs (command-switch rate, share
+of non-zero commands, mean |vy|, steps to win).
 
 Latent traits (Big Five, attitude to AI) are drawn per participant; they shift skill and
 learning a little and produce the questionnaire answers of :mod:`simstudy.surveys`.
@@ -84,14 +82,15 @@ class HumanProfile:
         return float(self.skill0 + (self.skill_inf - self.skill0) * self.progress(block))
 
 
-EXPERT = HumanProfile(skill0=0.6, skill_inf=0.6, rate=0.0, delay_steps=0)
+EXPERT = HumanProfile(skill0=0.9, skill_inf=0.9, rate=0.0, delay_steps=0)
 """A practised player (the lab's expert, thesis 5.2.2: "up to 30-40 hours of gameplay"): no
 reaction delay (anticipation, which practice buys), no further learning. Calibrated against the
-real expert's games (``benchmarks/calibration.py --expert``): with a uniformly random agent 52.8
-(IQR 40-65) mean score per 10-game block over 40 simulated blocks, against the real expert
-sessions' baselines (median about 50); with 40 untrained agents, per-agent means median 54.5
-(16-96) against the 15 initialised-agent runs' 54.0 (20-83). Skill 1.0 with the one-decision
-delay of most participants scored 15 with a random agent."""
+real expert's games (``benchmarks/calibration.py --expert``): with a uniformly random agent 50.8
+(IQR 41-58) mean score per 10-game block over 40 simulated blocks, against the real expert
+sessions' baselines (9 runs, median 41.8, range 0-71); with 40 untrained agents, per-agent means
+median 51.4 (10-96) against the 15 initialised-agent runs' 54.0 (20-83). Human side with a
+uniformly random agent (``benchmarks/human_model.py``): switch rate 0.24, non-zero commands 0.99,
+mean |vy| 0.025 m/s, against the real expert runs' 0.16-0.29, 0.95-1.0 and 0.021-0.037."""
 
 
 def sample_profiles(n: int, rng: np.random.Generator) -> list[HumanProfile]:
@@ -115,21 +114,19 @@ class ControllerParams:
 
     gain: tuple[float, float] = (0.8, 2.0)
     """gain of the desired velocity toward the goal (1/s), novice -> expert"""
-    v_cap: tuple[float, float] = (0.068, 0.04)
+    v_cap: tuple[float, float] = (0.05, 0.04)
     """largest desired speed (m/s) before practice"""
-    pace_drop: float = 0.7
+    pace_drop: float = 0.3
     """share of the speed cap that practice takes away, scaled by the learning progress
     (participants learn not to rush ahead of the agent: the real No-TL mean |vy| falls from
-    0.049 to 0.033 m/s over the test blocks while their wins rise)"""
-    hysteresis: tuple[float, float] = (0.025, 0.003)
+    0.042-0.049 to 0.022-0.033 m/s over the test blocks while their wins rise)"""
+    hysteresis: tuple[float, float] = (0.015, 0.008)
     """band of velocity mismatch inside which the latched key is kept (m/s)"""
     lag: tuple[float, float] = (0.5, 0.02)
     """probability of not reacting at a decision"""
     noise: tuple[float, float] = (0.08, 0.015)
-    """probability of a random key"""
-    release_distance: tuple[float, float] = (0.004, 0.008)
-    """within this distance of the goal line, and slow, the key goes to 0 (m)"""
-    coast: tuple[float, float] = (0.05, 0.3)
+    """probability of a random direction key"""
+    coast: tuple[float, float] = (0.01, 0.01)
     """probability of pressing 0 ("keep moving") when the velocity is inside the band"""
     anticipation_onset: float = 3.0
     """the share of the reaction delay the participant compensates with an internal forward
@@ -206,14 +203,12 @@ class HumanTeam:
         band = prm.at("hysteresis", s)
         wanted = np.where(mismatch > band, 1, np.where(mismatch < -band, -1, 9))
         key = self.key[slots].copy()
-        settle = (np.abs(err) < prm.at("release_distance", s)) & (np.abs(vy) < 0.01)
         u = np.array([r.random(5) for r in (rngs[i] for i in slots)])
         react = u[:, 0] >= prm.at("lag", s)
         key = np.where(react & (wanted != 9), wanted, key)
         key = np.where(react & (wanted == 9) & (u[:, 3] < prm.at("coast", s)), 0, key)
-        key = np.where(react & settle, 0, key)
         noisy = u[:, 1] < prm.at("noise", s)
-        random_key = np.floor(u[:, 2] * 3).astype(np.int64) - 1
+        random_key = np.where(u[:, 2] < 0.5, -1, 1)
         key = np.where(noisy, random_key, key)
         switch = np.where(key != self.key[slots], np.floor(u[:, 4] * 25).astype(np.int64), 0)
         self.key[slots] = key

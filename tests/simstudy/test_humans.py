@@ -16,7 +16,7 @@ def test_skill_is_an_exponential_approach_to_the_asymptote():
     s = np.array([p.skill(b) for b in range(1, 30)])
     assert s[0] == pytest.approx(0.2)
     np.testing.assert_allclose(0.8 - s, 0.6 * np.exp(-0.5 * np.arange(29)), atol=1e-12)
-    assert EXPERT.skill(1) == EXPERT.skill(10) == 0.6 and EXPERT.delay_steps == 0
+    assert EXPERT.skill(1) == EXPERT.skill(10) == 0.9 and EXPERT.delay_steps == 0
 
 
 def test_population_is_reproducible_and_plausible():
@@ -105,7 +105,7 @@ def test_a_practised_participant_with_a_long_delay_settles_on_the_goal_line():
     # without anticipation the 0.4 s delay keeps a practised participant circling the goal
     # line; with it (learning done: the whole delay compensated) the participant settles nearly
     # as fast as with no delay. Full speed (no pace drop) so that the delay is what differs.
-    # Measured: 13.7 mean steps, 88.9 without anticipation, 12.3 with no delay.
+    # Measured: 15.2 mean steps, 101.0 without anticipation, 14.9 with no delay.
     practised = HumanProfile(skill0=0.7, skill_inf=0.7, rate=1.0, delay_steps=2)
     assert practised.progress(12) ** 3 > 0.9999
     lead = ControllerParams(pace_drop=0.0)
@@ -121,3 +121,19 @@ def test_anticipation_grows_with_practice():
     team.set_block(np.arange(3), np.array([1, 2, 16]))
     np.testing.assert_allclose(team.lead, [profile.progress(b) ** 3 for b in (1, 2, 16)])
     assert team.lead[0] == 0.0 and team.lead[1] < 0.03 and team.lead[2] > 0.98
+
+
+def test_a_noisy_press_is_a_direction_key_and_the_zero_key_is_rare():
+    # real participants hold a direction key in 95-100 % of the follow-up's test steps; the
+    # "noisy pilot" presses a wrong direction, not the 0 key
+    profile = HumanProfile(skill0=0.5, skill_inf=0.5, rate=0.0, delay_steps=1)
+    noisy = HumanTeam([profile] * 200, 0.25, 0.1, ControllerParams(noise=(1.0, 1.0)))
+    obs = np.tile([-0.3, 0.2, 0.0, 0.0], (200, 1))
+    noisy.start_game(np.arange(200), obs)
+    rngs = [np.random.default_rng(i) for i in range(200)]
+    key, _, _ = noisy.act(np.arange(200), obs, rngs)
+    assert set(key.tolist()) == {-1, 1}
+    steered = HumanTeam([profile] * 200, 0.25, 0.1)
+    steered.start_game(np.arange(200), obs)
+    keys = np.array([steered.act(np.arange(200), obs, rngs)[0] for _ in range(20)])
+    assert (keys[5:] != 0).mean() > 0.95
