@@ -607,10 +607,12 @@ class DiscreteSAC:
             end_done, discount = b[:, c + 1 + d], b[:, c + 2 + d]
             value_obs.append(end_obs)
         k = len(value_obs)
-        # one actor pass over [s | s' (| s_n)], one critic pass over [critics on s; targets on
-        # s' (; targets on s_n)]
+        # one actor pass over [s | s'], one critic pass over [critics on s; targets on s'
+        # (; targets on s_n)]. The actor's pass on s_n is a GEMM of its own: a float64 GEMM's
+        # columns can round differently with the matrix's width (seen on AMD EPYC), and the
+        # agents without n-step losses must compute what they compute alone
         actor_w = [_augmented((w[lo:hi], b_[lo:hi])) for w, b_ in self.actor.layers]
-        actor_x, logits = _forward(actor_w, self._with_ones(torch.cat([obs, *value_obs], 2)),
+        actor_x, logits = _forward(actor_w, self._with_ones(torch.cat([obs, next_obs], 2)),
                                    cfg.activation)
         logp_all = torch.log_softmax(logits, 1)
         p_all = logp_all.exp()
@@ -631,8 +633,10 @@ class DiscreteSAC:
         critic_loss = _twin_sum((td ** 2 * weight).sum(-1).view(2 * n), n)  # [n]
         g_qa = 2.0 * weight * td  # d critic_loss / d q_a
         if use_nstep:
+            logp_n = torch.log_softmax(_forward(actor_w, self._with_ones(end_obs),
+                                                cfg.activation)[1], 1)
             y_n = ret + discount * (1.0 - end_done) * self._soft_value(
-                p_all[:, :, 2 * bs :], logp_all[:, :, 2 * bs :], q_all[4 * n :], alpha)
+                logp_n.exp(), logp_n, q_all[4 * n :], alpha)
             td_n = q_a.view(2, n, bs) - y_n
             lam = self._weights("nstep_weight")[lo:hi]
             critic_loss = critic_loss + lam * _twin_sum((td_n ** 2 * weight).sum(-1).view(2 * n),
