@@ -100,6 +100,9 @@ EntropyStreams = Literal["game", "all"]
 STREAMS = ("game", "gail")
 """The reward streams, in the order of the critics."""
 
+_ACCURACY_CHUNK = 64
+"""Columns per GEMM of the discriminator's held-out accuracy (:meth:`AMACAgents._accuracy`)."""
+
 
 @dataclass(frozen=True)
 class AMACConfig:
@@ -615,29 +618,39 @@ class AMACAgents:
                   own: torch.Tensor | None) -> np.ndarray:
         """Balanced accuracy on the held-out rows: the newest ``hold[i]`` demonstrations, and
         the newest ``hold[i]`` of the agent's transitions (``own`` in age order) or, with
-        ``own=None``, the policy's actions on the held-out demonstration states."""
+        ``own=None``, the policy's actions on the held-out demonstration states.
+
+        The rows are evaluated in chunks of ``_ACCURACY_CHUNK`` columns, every agent's from its
+        own first held-out row: a GEMM's columns can round differently with the matrix's width,
+        and a sum's with its length, so an agent's accuracy must not depend on how many rows the
+        other agents of the model hold out."""
         h = int(hold.max()) if self.n else 0
         if h == 0:
             return np.full(self.n, np.nan)
         d = self.sac.obs_dim
-        offsets = np.arange(h)[None, :] - h  # -h .. -1 from each agent's end
-        mask = torch.as_tensor(offsets + hold[:, None] >= 0, dtype=self.dtype)
-        exp_idx = np.maximum(self.demos.sizes[:, None] + offsets, 0)
-        with torch.no_grad():
-            b = self._gather(demo, exp_idx)
-            obs, action = b[:, :d], b[:, d].long()[:, None, :]
-            z = self._logits(obs)
-            right_expert = (z.gather(1, action)[:, 0] > 0).to(self.dtype)
-            if own is None:
-                p, _ = self._policy(obs)
-                right_agent = (p * (z < 0).to(self.dtype)).sum(1)
-            else:
-                b = self._gather(own, np.maximum(self.buffer.sizes[:, None] + offsets, 0))
+        right = torch.zeros(self.n, dtype=self.dtype)
+        for start in range(0, h, _ACCURACY_CHUNK):
+            column = start + np.arange(_ACCURACY_CHUNK)[None, :]  # 0 = the oldest held-out row
+            mask = torch.as_tensor(column < hold[:, None], dtype=self.dtype)
+            with torch.no_grad():
+                exp_idx = np.clip(self.demos.sizes[:, None] - hold[:, None] + column, 0,
+                                  np.maximum(self.demos.sizes[:, None] - 1, 0))
+                b = self._gather(demo, exp_idx)
                 obs, action = b[:, :d], b[:, d].long()[:, None, :]
-                right_agent = (self._logits(obs).gather(1, action)[:, 0] < 0).to(self.dtype)
-            count = mask.sum(-1).clamp(min=1.0)
-            acc = 0.5 * ((right_expert * mask).sum(-1) + (right_agent * mask).sum(-1)) / count
-        out = acc.to(torch.float64).numpy().copy()
+                z = self._logits(obs)
+                right_expert = (z.gather(1, action)[:, 0] > 0).to(self.dtype)
+                if own is None:
+                    p, _ = self._policy(obs)
+                    right_agent = (p * (z < 0).to(self.dtype)).sum(1)
+                else:
+                    own_idx = np.clip(self.buffer.sizes[:, None] - hold[:, None] + column, 0,
+                                      np.maximum(self.buffer.sizes[:, None] - 1, 0))
+                    b = self._gather(own, own_idx)
+                    obs, action = b[:, :d], b[:, d].long()[:, None, :]
+                    right_agent = (self._logits(obs).gather(1, action)[:, 0] < 0).to(self.dtype)
+                right = right + ((right_expert * mask).sum(-1) + (right_agent * mask).sum(-1))
+        count = torch.as_tensor(np.maximum(hold, 1), dtype=self.dtype)
+        out = (0.5 * right / count).to(torch.float64).numpy().copy()
         out[hold == 0] = np.nan
         return out
 
