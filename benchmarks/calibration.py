@@ -5,7 +5,8 @@ scores of each group (min, median, max) beside the simulated group's median and 
 inside the real range; the simulated expert's block means beside the real expert runs'; whether
 the transfer group is ahead in the last block; then the human-side calibration targets of each
 group beside its real counterpart (command-switch rate, mean |vy|, median steps to win, median
-step at which a won game first comes within 1 cm of the goal line on the human's axis).
+step at which a won game first comes within 1 cm of the goal line on the human's axis), and the
+agent side (share of steps at an x wall, P(repeat previous action), in test and training games).
 
 Usage (from the repository root)::
 
@@ -102,6 +103,23 @@ def human_metrics(steps: pd.DataFrame, games: pd.DataFrame, goal_y: float) -> pd
     won = g[["participant", "game", "block"]].merge(reach, on=["participant", "game"])
     out["median_step_goal_line"] = won.groupby("block", observed=True)["reach_step"].median()
     return out
+
+
+def agent_metrics(steps: pd.DataFrame, x_range: tuple[float, float]) -> pd.DataFrame:
+    """Per phase and block: the share of steps with the EE within 5 mm of an x wall of the
+    workspace (the agent's axis) and the probability that the agent repeats its previous action
+    within a game (1/3 for a uniformly random agent)."""
+    s = steps.sort_values(["participant", "phase", "game", "step"])
+    x = s["x"].to_numpy()
+    wall = (x < x_range[0] + 0.005) | (x > x_range[1] - 0.005)
+    a = s["agent_action"].to_numpy()
+    key = s[["participant", "phase", "game"]].astype(str).agg("/".join, axis=1).to_numpy()
+    same = np.r_[False, key[1:] == key[:-1]]
+    repeat = np.r_[False, a[1:] == a[:-1]]
+    s = s.assign(at_wall=wall, repeat=np.where(same, repeat, np.nan))
+    return (s.groupby(["phase", "block"], observed=True)
+            .agg(at_x_wall=("at_wall", "mean"), repeat_action=("repeat", "mean"))
+            .unstack("phase"))
 
 
 def compare_groups(sim_path: Path, preset_name: str, tmp: Path) -> pd.DataFrame:
@@ -271,6 +289,15 @@ def main() -> None:
                           f"{group})")
                     print(rh.add_prefix("real_").join(sh.add_prefix("sim_")).round(3)
                           .to_string())
+                    ra = agent_metrics(real.steps[real.steps["group"] == role],
+                                       real.design.workspace[0])
+                    sa = agent_metrics(sim.steps[sim.steps["group"] == group],
+                                       sim.design.workspace[0])
+                    print(f"\nAgent side per block (real {role} vs simulated {group}): share of "
+                          "steps at an x wall, P(repeat previous action)")
+                    table = pd.concat({"real": ra, "sim": sa}, axis=1)
+                    table.columns = ["_".join(c) for c in table.columns]
+                    print(table.round(3).to_string())
 
 if __name__ == "__main__":
     main()
