@@ -10,7 +10,7 @@ velocity that points to the goal:
 is larger than a hysteresis band, and with probability ``lag`` keep the latched key instead of
 reacting (Reddy et al.'s "laggy pilot"), with probability ``noise`` press a random direction key
 (their "noisy pilot"). Inside the band the latched key is kept, and only rarely (``coast``) the
-0 key pressed: real participants almost always hold a direction key (0 in 1-5 % of the
+0 key pressed: real participants almost always hold a direction key (0 in 0-7 % of the
 follow-up's test steps) and hover about the goal line by switching between the two. The state
 the participant reacts to is the delayed one carried forward, by a share of the delay that grows
 with practice (none at first, all of it once the personal learning is done, as the expert's "no
