@@ -81,17 +81,26 @@ def _blocks(games: pd.DataFrame) -> pd.DataFrame:
     return g.groupby(["participant", "block"], observed=True)["score"].mean().unstack()
 
 
+def _continues_game(s: pd.DataFrame, keys: list[str]) -> np.ndarray:
+    """Per row of ``s`` (sorted by ``keys`` and step): whether it continues the previous row's
+    game (the same values of every column of ``keys``)."""
+    same = np.ones(len(s) - 1, bool) if len(s) else np.zeros(0, bool)
+    for k in keys:
+        v = s[k].to_numpy()
+        same &= v[1:] == v[:-1]
+    return np.r_[False, same]
+
+
 def human_metrics(steps: pd.DataFrame, games: pd.DataFrame, goal_y: float) -> pd.DataFrame:
     """Per block: switch rate of the human's command, share of non-zero commands, mean |vy|,
     median steps of won games, and the median step of a won game at which the EE first comes
     within 1 cm of the goal on the human's axis (test games only)."""
     s = steps[steps["phase"] == "test"].sort_values(["participant", "game", "step"])
     cmd = np.sign(s["human_action"].to_numpy())
-    same_game = (s["game"].to_numpy()[1:] == s["game"].to_numpy()[:-1]) & (
-        s["participant"].to_numpy()[1:] == s["participant"].to_numpy()[:-1])
-    switch = np.r_[False, (cmd[1:] != cmd[:-1]) & same_game]
+    same_game = _continues_game(s, ["participant", "game"])
+    switch = np.r_[False, cmd[1:] != cmd[:-1]] & same_game
     s = s.assign(switch=switch, nonzero=cmd != 0, speed=s["vy"].abs(),
-                 first=~np.r_[False, same_game], near=(s["y"] - goal_y).abs() < 0.01)
+                 first=~same_game, near=(s["y"] - goal_y).abs() < 0.01)
     reach = (s[s["near"]].groupby(["participant", "game"], observed=True)["step"].min()
              .rename("reach_step").reset_index())
     s = s[~s["first"]]
@@ -113,9 +122,8 @@ def agent_metrics(steps: pd.DataFrame, x_range: tuple[float, float]) -> pd.DataF
     x = s["x"].to_numpy()
     wall = (x < x_range[0] + 0.005) | (x > x_range[1] - 0.005)
     a = s["agent_action"].to_numpy()
-    key = s[["participant", "phase", "game"]].astype(str).agg("/".join, axis=1).to_numpy()
-    same = np.r_[False, key[1:] == key[:-1]]
     repeat = np.r_[False, a[1:] == a[:-1]]
+    same = _continues_game(s, ["participant", "phase", "game"])
     s = s.assign(at_wall=wall, repeat=np.where(same, repeat, np.nan))
     return (s.groupby(["phase", "block"], observed=True)
             .agg(at_x_wall=("at_wall", "mean"), repeat_action=("repeat", "mean"))

@@ -104,6 +104,12 @@ _ACCURACY_CHUNK = 64
 """Columns per GEMM of the discriminator's held-out accuracy (:meth:`AMACAgents._accuracy`)."""
 
 
+def _held_out_rows(sizes: np.ndarray, hold: np.ndarray, column: np.ndarray) -> np.ndarray:
+    """Row of each agent's ``column``-th held-out row (0 = the oldest of its newest ``hold``
+    rows, of ``sizes`` in all); columns past ``hold`` repeat a valid row (they are masked)."""
+    return np.clip(sizes[:, None] - hold[:, None] + column, 0, np.maximum(sizes[:, None] - 1, 0))
+
+
 @dataclass(frozen=True)
 class AMACConfig:
     """The choices the paper's abstract leaves open (the rest is :class:`~simstudy.sac.SACConfig`:
@@ -633,9 +639,7 @@ class AMACAgents:
             column = start + np.arange(_ACCURACY_CHUNK)[None, :]  # 0 = the oldest held-out row
             mask = torch.as_tensor(column < hold[:, None], dtype=self.dtype)
             with torch.no_grad():
-                exp_idx = np.clip(self.demos.sizes[:, None] - hold[:, None] + column, 0,
-                                  np.maximum(self.demos.sizes[:, None] - 1, 0))
-                b = self._gather(demo, exp_idx)
+                b = self._gather(demo, _held_out_rows(self.demos.sizes, hold, column))
                 obs, action = b[:, :d], b[:, d].long()[:, None, :]
                 z = self._logits(obs)
                 right_expert = (z.gather(1, action)[:, 0] > 0).to(self.dtype)
@@ -643,9 +647,7 @@ class AMACAgents:
                     p, _ = self._policy(obs)
                     right_agent = (p * (z < 0).to(self.dtype)).sum(1)
                 else:
-                    own_idx = np.clip(self.buffer.sizes[:, None] - hold[:, None] + column, 0,
-                                      np.maximum(self.buffer.sizes[:, None] - 1, 0))
-                    b = self._gather(own, own_idx)
+                    b = self._gather(own, _held_out_rows(self.buffer.sizes, hold, column))
                     obs, action = b[:, :d], b[:, d].long()[:, None, :]
                     right_agent = (self._logits(obs).gather(1, action)[:, 0] < 0).to(self.dtype)
                 right = right + ((right_expert * mask).sum(-1) + (right_agent * mask).sum(-1))
