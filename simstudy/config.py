@@ -76,23 +76,28 @@ class LfDConfig:
     """Learning from demonstrations (thesis section 5.2.2).
 
     Session ``k`` draws ``int(B p_k)`` demonstration and ``int(B (1 - p_k))`` own transitions
-    per mini-batch. Pre-training (``pretrain``): ``"none"``, as the original code ran (it
-    constructs the pre-trained "LfD initialised agent" but never loads it, so every TL agent
-    started from fresh networks; the demonstrations reach it through the mixed mini-batches
-    only), or ``"shared"``, as the thesis's text describes it: one offline session of
-    ``pretrain_updates`` updates on the demonstrations only, from the initialised agent where
-    the condition has one, whose networks then start every participant of the group ("uniformly
-    employed for all participants within the TL group") with a fresh temperature (alpha = 1) and
-    fresh optimiser states, as a reload in the original code would (its ``save_models`` keeps the
-    networks only). No extra losses by default (the thesis dropped DQfD's large-margin, n-step
-    and L2 losses); the weights turn them on.
+    per mini-batch. Pre-training (``pretrain``): ``"shared"``, as the thesis's text describes it
+    (the default): one offline session of ``pretrain_updates`` updates on the demonstrations
+    only, from the initialised agent where the condition has one, whose networks then start
+    every participant of the group ("uniformly employed for all participants within the TL
+    group") with a fresh temperature (alpha = 1) and fresh optimiser states, as a reload in the
+    original code would (its ``save_models`` keeps the networks only); or ``"none"``, the
+    stored versions of the original code as read in
+    ``benchmarks/results/lfd_in_the_original_code.md`` (they construct the pre-trained agent but
+    never load it; none of them is the Jan-2024 code), where the demonstrations reach a fresh
+    agent through the mixed mini-batches only. The real follow-up logs side with the text: after
+    offline session 1 none of the 4 TL agents drives to an x wall (2 % of the test steps),
+    which simulated agents do only without pre-training (``benchmarks/results/``
+    ``lfd_pretraining_block2.txt``). No extra losses by default (the thesis dropped DQfD's
+    large-margin, n-step and L2 losses); the weights turn them on.
     """
 
     demo_shares: tuple[float, ...] = (0.8, 0.6, 0.4, 0.2, 0.1)
     """demonstration share of each offline session (main study; follow-up 0.8 ... 0.1 in 7);
     from the git history of ``scripts/sac_discrete_agent.py``"""
-    pretrain: Literal["none", "shared"] = "none"
-    """pre-training before the first training block: none (the code) or shared (the text)"""
+    pretrain: Literal["none", "shared"] = "shared"
+    """pre-training before the first training block: shared (the text) or none (the code as
+    read)"""
     pretrain_updates: int = 14_000
     """updates of the pre-training session on the demonstrations only (one offline session;
     the one stored configuration of such a run in the original repository has 4,000)"""
@@ -237,19 +242,21 @@ _THESIS_NOTES = (
     "random agent, then batches of 10 training games, 14,000 offline updates, 10 test games",
     "SAC: thesis Table 5.1 with the code's values where they differ (alpha learning rate "
     "0.002, Adam eps 1e-4, twin dueling critics, tau 0.005 after every update)",
-    "agents (the code, game_control_sign.py): every participant's agent starts from fresh "
-    "networks and plays its first training block uniformly at random (stop_random_agent: 10), "
-    "in both groups; the code constructs the initialised agent (thesis 5.2.1) and the "
-    "pre-trained LfD agent (5.2.2) but never calls load_models(), and in the real logs every "
-    "first training block is uniformly random (P(repeat the previous action) 0.32-0.34 in all "
-    "8 follow-up runs); the 15 initialised agents are still ranked and written with the study "
-    "(Figure 5.3); Condition(initialised_agent=True) with LfDConfig(pretrain='shared') is the "
-    "pipeline the text describes",
+    "agents (game_control_sign.py and the real logs): every participant's agent plays its "
+    "first training block uniformly at random (stop_random_agent: 10), in both groups (P(repeat "
+    "the previous action) 0.32-0.34 in all 8 follow-up runs); no-transfer agents start from "
+    "fresh networks; the 15 initialised agents (thesis 5.2.1) are ranked and written with the "
+    "study (Figure 5.3) but start no group: an initialised start would not act at random in "
+    "the first block",
     "LfD: the expert's demonstrations (2, 3, 3 and 2 winning training games of its blocks 2-5, "
     "drawn at random, a block with fewer wins giving what it has: the code's "
-    "ExperttoDemoBufferTestFunc.py) in every mini-batch of the offline sessions at falling "
-    "shares (the code's git history); no pre-training (never loaded, above); no large-margin, "
-    "n-step or L2 loss (thesis text)",
+    "ExperttoDemoBufferTestFunc.py) pre-train one agent offline (14,000 updates on the "
+    "demonstrations only), which starts every LfD participant (thesis 5.2.2's text; the stored "
+    "versions of the code never load it, but the real follow-up's TL agents avoid the x walls "
+    "after session 1 as only pre-trained simulated agents do: "
+    "benchmarks/results/lfd_pretraining_block2.txt), then mix into every mini-batch of the "
+    "offline sessions at falling shares (the code's git history); no large-margin, n-step or "
+    "L2 loss (thesis text)",
     "a timed-out training game's last transition is stored as terminal, as the code's "
     "check_if_game_ended() made it",
     "game geometry: the thesis branch's robot_control_params.yaml; starts on the agent's edges "
@@ -338,8 +345,7 @@ PRESETS: dict[str, StudyConfig] = {
               "001) on the follow-up's protocol",
         participants=16,
         conditions=(Condition("NoTL", initialised_agent=True),
-                    Condition("LfD", "lfd", initialised_agent=True,
-                              lfd=replace(_FOLLOWUP_LFD, pretrain="shared")),
+                    Condition("LfD", "lfd", initialised_agent=True, lfd=_FOLLOWUP_LFD),
                     Condition("PPR", "ppr", initialised_agent=True),
                     Condition("AMAC", "amac", initialised_agent=True)),
         **_FOLLOWUP_RUN,

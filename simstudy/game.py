@@ -5,6 +5,8 @@ Everything here follows the original ROS game (``scripts/game_control_sign.py`` 
 
 * The human steers the end effector (EE) along **y** with latched keyboard commands, the agent
   along **x** with one of three actions every 0.2 s: 0 -> 0, 1 -> +0.2, 2 -> -0.2 m/s^2.
+  A changed action reaches the command loop 4 cycles (32 ms) into the decision, the previous
+  one acting until then, as the real logs show (``GameConfig.agent_delay_cycles``).
   The human's key gives +-0.1 m/s^2 (``cmd_vel.linear.x / 5`` with the teleop speed 0.5).
 * A 125 Hz command loop integrates the accelerations into a velocity command
   (``v += 0.008 a``), clips it to +-0.2 m/s, and stops an axis when the EE would leave the box
@@ -73,6 +75,13 @@ class GameConfig:
     """period of the command loop (125 Hz)"""
     cycles_per_step: int = 25
     """command cycles per 0.2 s agent decision"""
+    agent_delay_cycles: int = 4
+    """command cycles of a decision before the agent's new action takes effect (the previous
+    one holds until then). Measured in the real logs of both studies (``benchmarks/plant.py``):
+    the x velocity changes by 0.034-0.035 m/s over a decision that changes the action from 0 to
+    +-0.2 m/s^2, not 0.040, by 0.040 when the action repeats, and for every pair of actions the
+    change puts the new acceleration at cycle 3.3-3.8 (mean 3.5, 28 ms after the state is read);
+    of the integers, 4 fits the nine pairs best (mean error 0.0007 m/s, 3: 0.0009)"""
     max_steps: int = 150
     """steps of a game before the timeout (30 s)"""
     stop_lookahead_s: float = 0.01
@@ -382,15 +391,16 @@ class TeamGame:
         """One 0.2 s decision for ``slots``: agent action (0, 1, 2) and human acceleration.
 
         ``human_switch`` is the 8 ms cycle (0-24) of the decision at which the human's new
-        command takes effect (a key pressed part-way through); ``None``: at once. The agent's
-        action applies from the first cycle.
+        command takes effect (a key pressed part-way through); ``None``: at once. A changed
+        agent action takes effect at cycle ``cfg.agent_delay_cycles``.
         """
         slots = np.asarray(slots)
         obs = self.observe(slots)
         acc = np.stack([AGENT_ACCELERATIONS[agent_action], human_acc], axis=1)
-        switch = None
-        if human_switch is not None:
-            switch = np.stack([np.zeros(len(slots), np.int64), human_switch], axis=1)
+        agent_switch = np.where(acc[:, 0] != self.loop.acc[slots, 0],
+                                self.cfg.agent_delay_cycles, 0)
+        human = np.zeros(len(slots), np.int64) if human_switch is None else human_switch
+        switch = np.stack([agent_switch, human], axis=1)
         commands = command_chunk(self.cfg, self.loop, obs[:, :2], acc, slots, switch)
         p, v = self.backend.track(slots, commands)
         next_obs = np.concatenate([p, v], axis=1)

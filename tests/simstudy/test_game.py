@@ -18,7 +18,7 @@ def _place(game: TeamGame, xy) -> None:
 
 
 def test_velocity_integrates_at_125_hz_and_saturates():
-    game = _game()
+    game = _game(agent_delay_cycles=0)
     _place(game, game.cfg.goal)
     res = game.step(np.array([0]), np.array([1]), np.array([0.1]))
     # 25 cycles of v += 0.008 * a: agent 0.2 m/s^2 -> 0.04 m/s, human 0.1 -> 0.02 m/s
@@ -31,6 +31,27 @@ def test_velocity_integrates_at_125_hz_and_saturates():
     for _ in range(6):  # 1.2 s of +0.2 m/s^2 would reach 0.24 m/s: the command saturates
         res = game2.step(np.array([0]), np.array([1]), np.array([0.0]))
     assert res.next_obs[0, 2] == pytest.approx(0.2)
+
+
+def test_a_changed_agent_action_acts_from_the_fourth_cycle():
+    # the real rig (benchmarks/plant.py): dv 0.0344-0.0347 m/s for 0 -> +-0.2 m/s^2, 0.0405
+    # for a repeated action, -0.0285 to -0.0289 for a reversal, 0.0058-0.0060 for +0.2 -> 0
+    game = _game()
+    assert game.cfg.agent_delay_cycles == 4
+    _place(game, (-0.32, game.cfg.goal[1]))
+    dv = []
+    for action in (1, 1, 2, 0):
+        res = game.step(np.array([0]), np.array([action]), np.array([0.0]))
+        dv.append(res.next_obs[0, 2] - res.obs[0, 2])
+    step = 0.008 * 0.2  # one cycle of 0.2 m/s^2
+    np.testing.assert_allclose(dv, [21 * step, 25 * step, (4 - 21) * step, -4 * step],
+                               atol=1e-12)
+    # from rest the EE first moves in cycle 5: p = sum_k 0.008 * 0.0016 k, k = 1..21
+    game2 = _game()
+    _place(game2, game2.cfg.goal)
+    res = game2.step(np.array([0]), np.array([1]), np.array([0.0]))
+    assert res.next_obs[0, 0] - res.obs[0, 0] == pytest.approx(0.008 * step * 21 * 22 / 2,
+                                                               abs=1e-12)
 
 
 def test_boundary_stop_holds_until_the_command_points_back():

@@ -271,15 +271,17 @@ def test_presets_follow_the_studies():
     assert main.groups == follow.groups == ("NoTL", "LfD")
     assert main.condition("LfD").lfd.demo_shares == (0.8, 0.6, 0.4, 0.2, 0.1)
     assert follow.condition("LfD").lfd.demo_shares == (0.8, 0.6, 0.5, 0.4, 0.3, 0.2, 0.1)
-    # the original code: fresh agents (the initialised and the pre-trained agents were never
-    # loaded), random winning games as demonstrations, time-outs terminal; the 15 initialised
-    # agents are still ranked (Figure 5.3)
+    # agents that play their first training block at random (the real logs), LfD pre-trained
+    # on the demonstrations (the thesis's text, benchmarks/lfd_pretraining.py), random winning
+    # games as demonstrations, time-outs terminal; the 15 initialised agents are still ranked
+    # (Figure 5.3)
     assert not any(c.initialised_agent for c in main.conditions + follow.conditions)
     assert main.initialised_agents == follow.initialised_agents == 15
     for cfg in (main, follow):
         lfd = cfg.condition("LfD").lfd
         assert (lfd.margin_weight, lfd.nstep_weight, lfd.l2_weight) == (0.0, 0.0, 0.0)
-        assert lfd.pretrain == "none" and cfg.protocol.timeout_terminal
+        assert lfd.pretrain == "shared" and lfd.pretrain_updates == 14_000
+        assert cfg.protocol.timeout_terminal
         assert cfg.expert is not None
         assert (cfg.expert.demo_selection, cfg.expert.demo_shortfall) == ("random", "skip")
     comparison = preset("transfer-comparison")
