@@ -17,10 +17,11 @@ demonstrations, the initialised agents, LfD pre-training (PPR acts in
 * **Initialised agents** (thesis 5.2.1, Figure 5.3): ``initialised_agents`` agents, each with its
   own random initialisation, play one block of test games with the expert; ranked by mean score
   (ascending), the median one starts every group whose condition asks for it.
-* **LfD pre-training** (only with ``LfDConfig(pretrain="shared")``, the thesis's text; the
-  original code never loaded such an agent): one agent per LfD condition, from the median
-  initialised agent (or its own initialisation), trained offline on the demonstrations only;
-  its networks then start every participant of the group, with a fresh temperature.
+* **LfD pre-training** (``LfDConfig(pretrain="shared")``, the default and the thesis's text;
+  the stored versions of the original code never load such an agent): one agent per LfD
+  condition, from the median initialised agent (or its own initialisation), trained offline
+  on the demonstrations only; its networks then start every participant of the group, with a
+  fresh temperature.
 
 All of it depends only on the configuration and the seed, so it is computed once and cached in
 ``$SIMSTUDY_CACHE/transfer/<hash>/`` (default ``$XDG_CACHE_HOME/simstudy``, i.e.
