@@ -20,7 +20,9 @@ real participant logs here (Tsitos's are not public), so tsitos-ppr prints the s
 with Tsitos's expert (his published expert log) as the only real reference (it is also shown for
 thesis-followup, which ran Tsitos's settings and protocol); entropy-tuning
 compares each setting with the real runs of that name. ``--study`` reads finished simulated
-study folders instead of simulating. Needs ../shared/data/roboskel-hrc.
+study folders instead of simulating; with several studies the block medians over all their
+simulated participants together (each seed's group a draw of the same population) follow.
+Needs ../shared/data/roboskel-hrc.
 """
 
 from __future__ import annotations
@@ -158,6 +160,29 @@ def compare_groups(sim_path: Path, preset_name: str, tmp: Path) -> pd.DataFrame:
                 row[f"{group}_inside"] = lo <= row[f"sim_{group}"] <= hi
         rows.append(row)
     return pd.DataFrame(rows).set_index("block")
+
+
+def compare_pooled(sim_paths: list[Path], preset_name: str, tmp: Path) -> pd.DataFrame:
+    """As :func:`compare_groups`, the simulated medians taken over the participants of all the
+    studies together (each seed's group a draw of the same population)."""
+    from conftest import write_real_study_toml
+
+    from hrcstats import load_study
+
+    sims = [load_study(p) for p in sim_paths]
+    real = load_study(write_real_study_toml(tmp / "realp", REAL_STUDY[preset_name], _shared()))
+    rows = []
+    for group in sims[0].groups:
+        sb = pd.concat([_blocks(s.games[s.games["group"] == group]) for s in sims],
+                       keys=range(len(sims)))
+        rb = _blocks(real.games[real.games["group"] == ROLE[group]])
+        for b in sb.columns:
+            lo, hi = float(rb[b].min()), float(rb[b].max())
+            rows.append({"block": b, "group": group, "n": int(sb[b].notna().sum()),
+                         "sim_median": float(sb[b].median()), "real_min": lo,
+                         "real_median": float(rb[b].median()), "real_max": hi,
+                         "inside": lo <= float(sb[b].median()) <= hi})
+    return pd.DataFrame(rows).set_index(["group", "block"])
 
 
 def compare_expert(sim_path: Path, preset_name: str) -> pd.DataFrame | None:
@@ -306,6 +331,14 @@ def main() -> None:
                     table = pd.concat({"real": ra, "sim": sa}, axis=1)
                     table.columns = ["_".join(c) for c in table.columns]
                     print(table.round(3).to_string())
+        if len(paths) > 1 and args.preset in REAL_STUDY:
+            pooled = compare_pooled(paths, args.preset, tmp)
+            print(f"\n=== the {len(paths)} studies together: block medians over all their "
+                  "simulated participants of each group")
+            print(pooled.round(1).to_string())
+            for group, t in pooled.groupby(level="group", sort=False):
+                print(f"{group}: pooled median inside the real range in "
+                      f"{int(t['inside'].sum())} of {len(t)} blocks")
 
 if __name__ == "__main__":
     main()
