@@ -86,9 +86,10 @@ class LfDConfig:
     ``benchmarks/results/lfd_in_the_original_code.md`` (they construct the pre-trained agent but
     never load it; none of them is the Jan-2024 code), where the demonstrations reach a fresh
     agent through the mixed mini-batches only. The real follow-up logs side with the text: after
-    offline session 1 none of the 4 TL agents drives to an x wall (2 % of the test steps),
-    which simulated agents do only without pre-training (``benchmarks/results/``
-    ``lfd_pretraining_block2.txt``). No extra losses by default (the thesis dropped DQfD's
+    offline session 1 none of the 4 TL agents drives to an x wall (2 % of the test steps);
+    simulated LfD groups do so in 12-75 % of those steps without pre-training and in under 1 %
+    with it in 3 of 4 seeds (``benchmarks/results/lfd_pretraining_block2.txt``). No extra
+    losses by default (the thesis dropped DQfD's
     large-margin, n-step and L2 losses); the weights turn them on.
     """
 
@@ -253,10 +254,10 @@ _THESIS_NOTES = (
     "ExperttoDemoBufferTestFunc.py) pre-train one agent offline (14,000 updates on the "
     "demonstrations only), which starts every LfD participant (thesis 5.2.2's text; the stored "
     "versions of the code never load it, but the real follow-up's TL agents avoid the x walls "
-    "after session 1 as only pre-trained simulated agents do: "
-    "benchmarks/results/lfd_pretraining_block2.txt), then mix into every mini-batch of the "
-    "offline sessions at falling shares (the code's git history); no large-margin, n-step or "
-    "L2 loss (thesis text)",
+    "after session 1, as pre-trained simulated agents do in 3 of 4 seeds and agents without it "
+    "in none: benchmarks/results/lfd_pretraining_block2.txt), then mix into every mini-batch "
+    "of the offline sessions at falling shares (the code's git history); no large-margin, "
+    "n-step or L2 loss (thesis text)",
     "a timed-out training game's last transition is stored as terminal, as the code's "
     "check_if_game_ended() made it",
     "game geometry: the thesis branch's robot_control_params.yaml; starts on the agent's edges "
