@@ -135,9 +135,9 @@ class ControllerParams:
     learning is done (the expert's "no delay"). McRuer's human operator builds such lead into
     the loop with practice; the forward model comes after the basic control, hence the power:
     3 leaves the population's baseline with a uniformly random agent near where it is without
-    anticipation (median 8.1 against 6.2 points per game; the real baselines' medians are 0-17)
-    while practised participants with a trained partner reach the real TL group (147.0 in the
-    follow-up's last test block, 125.5 without; the real TL group 142-149):
+    anticipation (median 7.4 against 7.1 points per game; the real baselines' medians are 0-17)
+    while practised participants with a trained partner reach the real TL group (145.9 in the
+    follow-up's last test block, 121.2 without; the real TL group 142-149):
     ``benchmarks/human_model.py``, results in ``benchmarks/results/human_model.txt``"""
 
     def at(self, name: str, skill: np.ndarray) -> np.ndarray:
