@@ -89,8 +89,8 @@ class LfDConfig:
     offline session 1 none of the 4 TL agents drives to an x wall (2 % of the test steps);
     simulated LfD groups do so in 12-75 % of those steps without pre-training and in under 1 %
     with it in 3 of 4 seeds (``benchmarks/results/lfd_pretraining_block2.txt``). No extra
-    losses by default (the thesis dropped DQfD's
-    large-margin, n-step and L2 losses); the weights turn them on.
+    losses by default (the thesis dropped DQfD's large-margin, n-step and L2 losses); the
+    weights turn them on.
     """
 
     demo_shares: tuple[float, ...] = (0.8, 0.6, 0.4, 0.2, 0.1)
