@@ -33,9 +33,13 @@ import tempfile
 import time
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
+
+if TYPE_CHECKING:
+    from hrcstats.study import Study
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO / "tests"))
@@ -116,13 +120,17 @@ def human_metrics(steps: pd.DataFrame, games: pd.DataFrame, goal_y: float) -> pd
     return out
 
 
+def at_x_wall(x: np.ndarray, x_range: tuple[float, float]) -> np.ndarray:
+    """Whether the EE is within 5 mm of an x wall of the workspace (the agent's axis)."""
+    return (x < x_range[0] + 0.005) | (x > x_range[1] - 0.005)
+
+
 def agent_metrics(steps: pd.DataFrame, x_range: tuple[float, float]) -> pd.DataFrame:
     """Per phase and block: the share of steps with the EE within 5 mm of an x wall of the
     workspace (the agent's axis) and the probability that the agent repeats its previous action
     within a game (1/3 for a uniformly random agent)."""
     s = steps.sort_values(["participant", "phase", "game", "step"])
-    x = s["x"].to_numpy()
-    wall = (x < x_range[0] + 0.005) | (x > x_range[1] - 0.005)
+    wall = at_x_wall(s["x"].to_numpy(), x_range)
     a = s["agent_action"].to_numpy()
     repeat = np.r_[False, a[1:] == a[:-1]]
     same = _continues_game(s, ["participant", "phase", "game"])
@@ -132,63 +140,48 @@ def agent_metrics(steps: pd.DataFrame, x_range: tuple[float, float]) -> pd.DataF
             .unstack("phase"))
 
 
-def compare_groups(sim_path: Path, preset_name: str, tmp: Path) -> pd.DataFrame:
-    """One row per block: real range and median of each role, the simulated group medians."""
-    from conftest import write_real_study_toml
+def group_blocks(study: Study) -> dict[str, pd.DataFrame]:
+    """Per group of ``study``: the participants' test-block mean scores (:func:`_blocks`)."""
+    return {g: _blocks(study.games[study.games["group"] == g]) for g in study.groups}
 
-    from hrcstats import load_study
 
-    sim = load_study(sim_path)
-    real = None
-    if preset_name in REAL_STUDY:
-        real = load_study(write_real_study_toml(tmp / "real", REAL_STUDY[preset_name], _shared()))
+def compare_groups(sim_blocks: dict[str, pd.DataFrame],
+                   real_blocks: dict[str, pd.DataFrame]) -> pd.DataFrame:
+    """One row per block: real range and median of each role, the simulated group medians
+    (``sim_blocks`` of one study, or of several studies' participants together)."""
     rows = []
-    sim_blocks = {g: _blocks(sim.games[sim.games["group"] == g]) for g in sim.groups}
-    real_blocks = ({g: _blocks(real.games[real.games["group"] == g]) for g in real.groups}
-                   if real is not None else {})
     n_blocks = max(b.shape[1] for b in sim_blocks.values())
     for b in range(1, n_blocks + 1):
         row: dict[str, object] = {"block": b}
         for group, sb in sim_blocks.items():
-            row[f"sim_{group}"] = float(sb[b].median())
+            median = row[f"sim_{group}"] = float(sb[b].median())
             rb = real_blocks.get(ROLE.get(group, ""))
             if rb is not None and b in rb:
                 lo, hi = float(rb[b].min()), float(rb[b].max())
                 row[f"real_{ROLE[group]}_min"] = lo
                 row[f"real_{ROLE[group]}_median"] = float(rb[b].median())
                 row[f"real_{ROLE[group]}_max"] = hi
-                row[f"{group}_inside"] = lo <= row[f"sim_{group}"] <= hi
+                row[f"{group}_inside"] = lo <= median <= hi
         rows.append(row)
     return pd.DataFrame(rows).set_index("block")
 
 
-def compare_pooled(sim_paths: list[Path], preset_name: str, tmp: Path) -> pd.DataFrame:
-    """As :func:`compare_groups`, the simulated medians taken over the participants of all the
-    studies together (each seed's group a draw of the same population)."""
-    from conftest import write_real_study_toml
-
-    from hrcstats import load_study
-
-    sims = [load_study(p) for p in sim_paths]
-    real = load_study(write_real_study_toml(tmp / "realp", REAL_STUDY[preset_name], _shared()))
-    rows = []
-    for group in sims[0].groups:
-        sb = pd.concat([_blocks(s.games[s.games["group"] == group]) for s in sims],
-                       keys=range(len(sims)))
-        rb = _blocks(real.games[real.games["group"] == ROLE[group]])
-        for b in sb.columns:
-            lo, hi = float(rb[b].min()), float(rb[b].max())
-            rows.append({"block": b, "group": group, "n": int(sb[b].notna().sum()),
-                         "sim_median": float(sb[b].median()), "real_min": lo,
-                         "real_median": float(rb[b].median()), "real_max": hi,
-                         "inside": lo <= float(sb[b].median()) <= hi})
-    return pd.DataFrame(rows).set_index(["group", "block"])
+def print_groups(table: pd.DataFrame) -> None:
+    """Print a :func:`compare_groups` table, the blocks inside the real range and who is ahead
+    in the last block."""
+    print(table.round(1).to_string())
+    for col in [c for c in table.columns if c.endswith("_inside")]:
+        print(f"{col[:-7]}: simulated median inside the real range in "
+              f"{int(table[col].sum())} of {len(table)} blocks")
+    sims = [c for c in table.columns if c.startswith("sim_")]
+    if len(sims) == 2:
+        last = table.iloc[-1]
+        ahead = "ahead" if last[sims[1]] > last[sims[0]] else "not ahead"
+        print(f"last block: {sims[1][4:]} {last[sims[1]]:.1f} vs {sims[0][4:]} "
+              f"{last[sims[0]]:.1f} ({ahead})")
 
 
-def compare_expert(sim_path: Path, preset_name: str) -> pd.DataFrame | None:
-    from hrcstats import load_study
-
-    sim = load_study(sim_path)
+def compare_expert(sim: Study, preset_name: str) -> pd.DataFrame | None:
     if sim.reference_games.empty:
         return None
     ref = _blocks(sim.reference_games).iloc[0].rename("sim_expert")
@@ -204,10 +197,7 @@ def compare_expert(sim_path: Path, preset_name: str) -> pd.DataFrame | None:
     return out
 
 
-def compare_tuning(sim_path: Path) -> pd.DataFrame:
-    from hrcstats import load_study
-
-    sim = load_study(sim_path)
+def compare_tuning(sim: Study) -> pd.DataFrame:
     rows = []
     for group, runs in TUNING_RUNS.items():
         sb = _blocks(sim.games[sim.games["group"] == group])
@@ -279,66 +269,60 @@ def main() -> None:
                 paths.append(run_study(cfg, tmp / f"sim{seed}", seed=seed))
                 print(f"simulated {cfg.name}, seed {seed}, {cfg.participants} participants "
                       f"({cfg.backend}) in {time.perf_counter() - t0:.1f} s")
+        from conftest import write_real_study_toml
+
+        from hrcstats import load_study
+
+        real = None
+        if args.preset in REAL_STUDY:
+            real = load_study(write_real_study_toml(tmp / "real", REAL_STUDY[args.preset],
+                                                    _shared()))
+        real_blocks = group_blocks(real) if real is not None else {}
+        all_blocks: list[dict[str, pd.DataFrame]] = []
         for path in paths:
             print(f"\n=== {path}")
+            sim = load_study(path)
             if args.preset == "entropy-tuning":
-                print(compare_tuning(path).round(1).to_string())
+                print(compare_tuning(sim).round(1).to_string())
                 continue
-            table = compare_groups(path, args.preset, tmp)
+            all_blocks.append(group_blocks(sim))
             print("Block medians of the participants' block mean scores (test blocks)")
-            print(table.round(1).to_string())
-            for col in [c for c in table.columns if c.endswith("_inside")]:
-                print(f"{col[:-7]}: simulated median inside the real range in "
-                      f"{int(table[col].sum())} of {len(table)} blocks")
-            sims = [c for c in table.columns if c.startswith("sim_")]
-            if len(sims) == 2:
-                last = table.iloc[-1]
-                ahead = "ahead" if last[sims[1]] > last[sims[0]] else "not ahead"
-                print(f"last block: {sims[1][4:]} {last[sims[1]]:.1f} vs {sims[0][4:]} "
-                      f"{last[sims[0]]:.1f} ({ahead})")
-            expert = compare_expert(path, args.preset)
+            print_groups(compare_groups(all_blocks[-1], real_blocks))
+            expert = compare_expert(sim, args.preset)
             if expert is not None:
                 print("\nThe expert's test-block mean scores")
                 print(expert.round(1).to_string())
-            from hrcstats import load_study
+            if real is not None:
+                print_sides(sim, real)
+        if len(all_blocks) > 1 and real is not None:
+            pooled = {g: pd.concat([b[g] for b in all_blocks], ignore_index=True)
+                      for g in all_blocks[0]}
+            n = ", ".join(f"{len(b)} {g}" for g, b in pooled.items())
+            print(f"\n=== the {len(all_blocks)} studies together ({n} simulated participants): "
+                  "block medians")
+            print_groups(compare_groups(pooled, real_blocks))
 
-            sim = load_study(path)
-            if args.preset in REAL_STUDY:
-                from conftest import write_real_study_toml
 
-                real = load_study(write_real_study_toml(tmp / "realh", REAL_STUDY[args.preset],
-                                                        _shared()))
-                for group in sim.groups:
-                    role = ROLE.get(group)
-                    if role not in real.groups:
-                        continue
-                    rh = human_metrics(real.steps[real.steps["group"] == role],
-                                       real.games[real.games["group"] == role],
-                                       real.design.goal[1])
-                    sh = human_metrics(sim.steps[sim.steps["group"] == group],
-                                       sim.games[sim.games["group"] == group],
-                                       sim.design.goal[1])
-                    print(f"\nHuman-side targets per test block (real {role} vs simulated "
-                          f"{group})")
-                    print(rh.add_prefix("real_").join(sh.add_prefix("sim_")).round(3)
-                          .to_string())
-                    ra = agent_metrics(real.steps[real.steps["group"] == role],
-                                       real.design.workspace[0])
-                    sa = agent_metrics(sim.steps[sim.steps["group"] == group],
-                                       sim.design.workspace[0])
-                    print(f"\nAgent side per block (real {role} vs simulated {group}): share of "
-                          "steps at an x wall, P(repeat previous action)")
-                    table = pd.concat({"real": ra, "sim": sa}, axis=1)
-                    table.columns = ["_".join(c) for c in table.columns]
-                    print(table.round(3).to_string())
-        if len(paths) > 1 and args.preset in REAL_STUDY:
-            pooled = compare_pooled(paths, args.preset, tmp)
-            print(f"\n=== the {len(paths)} studies together: block medians over all their "
-                  "simulated participants of each group")
-            print(pooled.round(1).to_string())
-            for group, t in pooled.groupby(level="group", sort=False):
-                print(f"{group}: pooled median inside the real range in "
-                      f"{int(t['inside'].sum())} of {len(t)} blocks")
+def print_sides(sim: Study, real: Study) -> None:
+    """Print the human-side and agent-side tables of every simulated group beside its real
+    counterpart."""
+    for group in sim.groups:
+        role = ROLE.get(group)
+        if role not in real.groups:
+            continue
+        rs, ss = real.steps[real.steps["group"] == role], sim.steps[sim.steps["group"] == group]
+        rh = human_metrics(rs, real.games[real.games["group"] == role], real.design.goal[1])
+        sh = human_metrics(ss, sim.games[sim.games["group"] == group], sim.design.goal[1])
+        print(f"\nHuman-side targets per test block (real {role} vs simulated {group})")
+        print(rh.add_prefix("real_").join(sh.add_prefix("sim_")).round(3).to_string())
+        ra = agent_metrics(rs, real.design.workspace[0])
+        sa = agent_metrics(ss, sim.design.workspace[0])
+        print(f"\nAgent side per block (real {role} vs simulated {group}): share of steps at "
+              "an x wall, P(repeat previous action)")
+        table = pd.concat({"real": ra, "sim": sa}, axis=1)
+        table.columns = ["_".join(c) for c in table.columns]
+        print(table.round(3).to_string())
+
 
 if __name__ == "__main__":
     main()

@@ -5,9 +5,9 @@ baseline, 10 training games with a uniformly random agent, one offline session o
 with 80 % demonstrations, 10 test games) twice from the same seed, the LfD agents pre-trained on
 the demonstrations (``LfDConfig(pretrain="shared")``, the thesis's text) and not
 (``"none"``), and prints every participant's block mean score and share of test steps at an x
-wall (within 2 mm). The real follow-up's block 2 for comparison: TL block means 15.3-113.0
-(median 83.7) with 2 % of the steps at an x wall, No TL 0.0-42.6 with 66 %
-(``benchmarks/calibration.py``).
+wall (within 5 mm, :func:`calibration.at_x_wall`). The real follow-up's block 2 for comparison:
+TL block means 15.3-113.0 (median 83.7) with 2 % of the steps at an x wall, No TL 0.0-42.6 with
+66 % (``benchmarks/calibration.py``).
 
 Usage (from the repository root; about 5 min per variant on one core)::
 
@@ -20,6 +20,7 @@ import argparse
 from dataclasses import replace
 
 import numpy as np
+from calibration import at_x_wall
 
 from simstudy.config import StudyConfig, preset
 from simstudy.game import TeamGame
@@ -41,15 +42,13 @@ def first_test_block(cfg: StudyConfig, seed: int) -> list[tuple[str, float, floa
     fam = familiarisation_game(cfg, cfg.participants, backend)
     for kind, b in stages(cfg)[:2]:
         run.run_stage(kind, b, game, fam)
-    lo, hi = cfg.game.x_range
     out = []
     for i in range(cfg.participants):
         games = [k for k, g in enumerate(run.records.games[i])
                  if g["phase"] == "test" and g["block"] == 2]
-        score = np.mean([150 + run.records.games[i][k]["reward_sum"]
-                         if run.records.games[i][k]["outcome"] == "win" else 0.0 for k in games])
+        score = np.mean([run.records.games[i][k]["reward_sum"] + 150 for k in games])
         x = np.concatenate([run.records.steps[i][k][:, 0] for k in games])
-        wall = np.mean((np.abs(x - lo) < 0.002) | (np.abs(x - hi) < 0.002))
+        wall = np.mean(at_x_wall(x, cfg.game.x_range))
         out.append((run.records.groups[i], float(score), float(wall)))
     return out
 
