@@ -1,10 +1,12 @@
 """hrcstats: analyse human-robot co-learning studies.
 
 Open a study folder with :func:`load_study`, derive the objective measures with
-:mod:`hrcstats.measures`, and (from the command line) ``hrcstats report STUDY``.
+:mod:`hrcstats.measures`, and (from the command line) ``hrcstats report STUDY``. Scripts that
+write output folders or CSV tables use :mod:`hrcstats.outputs` (folders owned by their writer,
+spreadsheet-safe CSV).
 """
 
-from hrcstats.errors import DataError, DesignError, HrcStatsError, StudyError
+from hrcstats.errors import DataError, DesignError, HrcStatsError, OutputError, StudyError
 from hrcstats.study import Design, Participant, Study, load_study
 
 __version__ = "0.1.0"
@@ -14,6 +16,7 @@ __all__ = [
     "Design",
     "DesignError",
     "HrcStatsError",
+    "OutputError",
     "Participant",
     "Study",
     "StudyError",

@@ -6,7 +6,7 @@ line) can catch one class. Messages say what was expected, what was found and ho
 
 from __future__ import annotations
 
-__all__ = ["DataError", "DesignError", "HrcStatsError", "StudyError"]
+__all__ = ["DataError", "DesignError", "HrcStatsError", "OutputError", "StudyError"]
 
 
 class HrcStatsError(Exception):
@@ -37,3 +37,9 @@ class DataError(HrcStatsError, ValueError):
 
 class DesignError(HrcStatsError, ValueError):
     """The arguments do not describe an analysable design (columns, factors, subjects)."""
+
+
+class OutputError(HrcStatsError, ValueError):
+    """An output folder or file cannot be written: it holds what the command did not write, it is
+    an input, another command is writing it, or the disk refuses (read-only, full, no
+    permission). See :mod:`hrcstats.outputs`."""
