@@ -11,12 +11,12 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import asdict, dataclass, field, replace
-from typing import Any, Literal
+from dataclasses import asdict, dataclass, field, fields, replace
+from typing import Any, Literal, get_args
 
 from simstudy.amac import AMACConfig
 from simstudy.errors import SimStudyError
-from simstudy.game import GameConfig
+from simstudy.game import GameConfig, StartMode
 from simstudy.humans import EXPERT, ControllerParams, HumanProfile
 from simstudy.sac import SACConfig
 
@@ -29,6 +29,8 @@ __all__ = [
     "PPRConfig",
     "ProtocolConfig",
     "StudyConfig",
+    "check",
+    "check_game",
     "preset",
 ]
 
@@ -408,8 +410,73 @@ def preset(name: str, *, participants: int | None = None,
     return cfg
 
 
+_POSITIVE_GAME = ("start_offset", "goal_distance", "goal_velocity", "max_velocity",
+                  "human_acceleration", "cycle_s", "cycles_per_step", "max_steps", "reset_kp",
+                  "reset_tolerance")
+"""Game settings that must be > 0 (the others but ``z`` and the rewards must be >= 0)."""
+
+_MAX_GAME_STEPS = 100_000
+"""Longest game accepted (the thesis: 150 steps, 30 s): a game's steps are stored per step."""
+
+
+def check_game(game: GameConfig) -> None:
+    """Refuse a game configuration that cannot be played, naming the setting.
+
+    Every setting must have the type of its default (a number where a number belongs, two
+    numbers for a range or the goal) and be finite; the box must not be empty; the goal and
+    every start (``start_offset`` from the goal on each axis) must lie inside it.
+    """
+    for f in fields(GameConfig):
+        value, default = getattr(game, f.name), f.default
+        if isinstance(default, tuple):
+            if (not isinstance(value, tuple) or len(value) != len(default)
+                    or not all(_is_number(v) for v in value)):
+                raise SimStudyError(f"game setting {f.name} must be {len(default)} finite "
+                                    f"numbers, got {value!r}")
+        elif isinstance(default, str):
+            if value not in get_args(StartMode):
+                raise SimStudyError(f"game setting {f.name} must be one of "
+                                    f"{list(get_args(StartMode))}, got {value!r}")
+        elif isinstance(default, int):
+            if isinstance(value, bool) or not isinstance(value, int):
+                raise SimStudyError(f"game setting {f.name} must be a whole number, got "
+                                    f"{value!r}")
+        elif not _is_number(value):
+            raise SimStudyError(f"game setting {f.name} must be a finite number, got {value!r}")
+        if f.name in _POSITIVE_GAME and value <= 0:
+            raise SimStudyError(f"game setting {f.name} must be > 0, got {value!r}")
+        if (f.name not in ("z", "win_reward", "step_reward") and not isinstance(default, tuple)
+                and not isinstance(default, str) and value < 0):
+            raise SimStudyError(f"game setting {f.name} must be >= 0, got {value!r}")
+    if game.max_steps > _MAX_GAME_STEPS:
+        raise SimStudyError(f"game setting max_steps must be at most {_MAX_GAME_STEPS:,} (the "
+                            f"thesis: 150), got {game.max_steps:,}")
+    if game.agent_delay_cycles >= game.cycles_per_step:
+        raise SimStudyError(f"game setting agent_delay_cycles ({game.agent_delay_cycles}) must "
+                            f"be less than cycles_per_step ({game.cycles_per_step})")
+    for axis, name in enumerate(("x_range", "y_range")):
+        low, high = getattr(game, name)
+        if not low < high:
+            raise SimStudyError(f"game setting {name} must be (low, high) with low < high, got "
+                                f"{getattr(game, name)!r}")
+        goal = game.goal[axis]
+        if not low <= goal <= high:
+            raise SimStudyError(f"the goal {game.goal!r} lies outside the box ({name} "
+                                f"{getattr(game, name)!r}); put it inside")
+        if goal - game.start_offset < low or goal + game.start_offset > high:
+            raise SimStudyError(f"the starts {game.start_offset} m either side of the goal "
+                                f"{game.goal!r} leave the box ({name} {getattr(game, name)!r}); "
+                                "lower start_offset or widen the box")
+
+
+def _is_number(value: Any) -> bool:
+    return (isinstance(value, int | float) and not isinstance(value, bool)
+            and math.isfinite(value))
+
+
 def check(cfg: StudyConfig) -> None:
     """Refuse a configuration that cannot run, with what to change."""
+    check_game(cfg.game)
     p = cfg.protocol
     for name in ("games_per_block", "batches"):
         if getattr(p, name) < 1:
