@@ -12,6 +12,10 @@ demonstrations, the initialised agents, LfD pre-training (PPR acts in
   first: :class:`~simstudy.config.ExpertConfig`); a block with fewer wins gives what it has, as
   the original's ``ExperttoDemoBufferTestFunc.py``. Only training games are used because only
   they were recorded into the replay buffer in the original code.
+* **A session short of demonstrations** (its winning training games cannot give every
+  demonstration game asked for) is repeated with the next random stream, at most
+  :data:`MAX_EXPERT_SESSIONS` times, as a lab would have its expert play again; the sessions are
+  recorded in ``simulation.json`` (``transfer.expert_sessions``).
 * **The expert policy** of PPR is the expert session's final agent (Tsitos's ``rl_models/expert``
   came from the expert's 150-game session).
 * **Initialised agents** (thesis 5.2.1, Figure 5.3): ``initialised_agents`` agents, each with its
@@ -23,14 +27,18 @@ demonstrations, the initialised agents, LfD pre-training (PPR acts in
   on the demonstrations only; its networks then start every participant of the group, with a
   fresh temperature.
 
-All of it depends only on the configuration and the seed, so it is computed once and cached in
-``$SIMSTUDY_CACHE/transfer/<hash>/`` (default ``$XDG_CACHE_HOME/simstudy``, i.e.
-``~/.cache/simstudy``) as ``.npz`` and JSON files (no pickles); a rerun or resume with the same
-configuration and seed reads it back.
+All of it depends only on the configuration, the seed and simstudy's code, so it is computed
+once and cached in ``$SIMSTUDY_CACHE/transfer/`` (default ``$XDG_CACHE_HOME/simstudy``, i.e.
+``~/.cache/simstudy``) as ``.npz`` and JSON files (no pickles): the expert's part under a key of
+what it depends on, each LfD pre-training under a key of the expert's part and its condition, so
+that a study changing only its LfD agents reuses the expert's session. A rerun or resume with the
+same configuration and seed reads it back; any change to simstudy's source files changes the
+keys.
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import json
 import os
@@ -52,7 +60,8 @@ from simstudy.records import StudyRecords
 from simstudy.sac import DiscreteSAC, DQfDLosses
 from simstudy.session import Session, familiarisation_game, make_backend, stages
 
-__all__ = ["TransferKit", "prepare_transfer", "select_demonstrations"]
+__all__ = ["MAX_EXPERT_SESSIONS", "NoDemonstrationsError", "TransferKit", "prepare_transfer",
+           "select_demonstrations"]
 
 _EXPERT_STREAM, _INIT_STREAM, _PRETRAIN_STREAM, _DEMO_STREAM = 0xE4, 0x1A, 0x9E, 0xD3
 """Extra entropy words that give the expert, the initialised agents, the pre-training and the
@@ -83,6 +92,10 @@ class TransferKit:
         Networks of the pre-trained agent of each LfD condition, by condition name.
     pretraining
         Statistics of each pre-training session, by condition name.
+    expert_sessions
+        One dict per session the expert played (``session``, ``training_wins``,
+        ``demonstration_games``, ``used``): more than one where a session was short of
+        demonstrations (:data:`MAX_EXPERT_SESSIONS`).
     """
 
     expert: StudyRecords
@@ -92,6 +105,7 @@ class TransferKit:
     initialised: dict[str, np.ndarray] | None = None
     pretrained: dict[str, dict[str, np.ndarray]] | None = None
     pretraining: dict[str, dict[str, float]] | None = None
+    expert_sessions: list[dict[str, Any]] | None = None
 
     def equip(self, session: Session) -> None:
         """Start the agents of ``session`` as their conditions say, and give the LfD and AMAC
@@ -160,8 +174,9 @@ def select_demonstrations(games: list[dict[str, Any]], steps: list[np.ndarray],
         owed -= len(take)
     chosen.sort()
     if not chosen:
-        raise SimStudyError("the simulated expert won none of its training games, so there are "
-                            "no demonstrations; use more games per block or another seed")
+        raise NoDemonstrationsError("the simulated expert won none of its training games, so "
+                                    "there are no demonstrations; use more games per block or "
+                                    "another seed")
     rows: dict[str, list[Any]] = {f: [] for f in DEMO_FIELDS}
     for k in chosen:
         r = steps[k]
@@ -183,11 +198,18 @@ def _team_config(cfg: StudyConfig, n: int, name: str) -> StudyConfig:
                    initialised_agents=0, participant_profile="expert")
 
 
-def _expert_session(cfg: StudyConfig, seed: int, progress: Callable[[str, int, int], None] | None,
+def _stream(seed: int, word: int, attempt: int) -> np.random.SeedSequence:
+    """The random stream ``word`` of the expert's session number ``attempt + 1`` (the first
+    session keeps the stream it has always had)."""
+    return np.random.SeedSequence([seed, word] + ([attempt] if attempt else []))
+
+
+def _expert_session(cfg: StudyConfig, seed: int, attempt: int,
+                    progress: Callable[[str, int, int], None] | None,
                     ) -> tuple[StudyRecords, Policy]:
     assert cfg.expert is not None
     ecfg = _team_config(cfg, 1, "expert")
-    session = Session(ecfg, np.random.SeedSequence([seed, _EXPERT_STREAM]),
+    session = Session(ecfg, _stream(seed, _EXPERT_STREAM, attempt),
                       profiles=[cfg.expert.profile], ids=["expert"])
     backend = make_backend(ecfg, 1)
     game = TeamGame(1, backend, ecfg.game)
@@ -196,7 +218,8 @@ def _expert_session(cfg: StudyConfig, seed: int, progress: Callable[[str, int, i
     for k, (kind, b) in enumerate(todo):
         label = session.run_stage(kind, b, game, fam)
         if progress is not None:
-            progress(f"expert's session: {label}", k + 1, len(todo))
+            again = f" (session {attempt + 1})" if attempt else ""
+            progress(f"expert's session{again}: {label}", k + 1, len(todo))
     policy = session.agent.policy(0, participant="expert", condition="NoTL", preset=cfg.name,
                                   seed=seed)
     return session.records, policy
@@ -244,36 +267,90 @@ def _pretrain(cfg: StudyConfig, cond: Condition, seed: int, demos: dict[str, np.
     return agent.networks(0), summary
 
 
+MAX_EXPERT_SESSIONS = 10
+"""Sessions the expert plays at most for one study: a session whose winning training games
+cannot give every demonstration game asked for (``ExpertConfig.demo_games_per_block``) is
+repeated with the next random stream, as a lab would have its expert play again; after the last,
+the session with the most demonstration games is used (none at all is an error)."""
+
+
+class NoDemonstrationsError(SimStudyError):
+    """The expert won none of the training games the demonstrations are taken from."""
+
+
 def prepare_transfer(cfg: StudyConfig, seed: int,
                      progress: Callable[[str, int, int], None] | None = None) -> TransferKit | None:
     """The study's :class:`TransferKit` (``None`` when it has no expert), from the cache when
-    the same configuration and seed ran before."""
+    the same configuration and seed ran before.
+
+    The expert's part (its sessions, the demonstrations, the initialised agents) and each LfD
+    condition's pre-training are cached apart, so that a study that changes only how its LfD
+    agents learn reuses the expert's session.
+    """
     if cfg.expert is None:
         return None
-    key = _cache_key(cfg, seed)
+    key = _expert_key(cfg, seed)
     folder = _cache_root() / key
     if (folder / "kit.json").is_file():
-        try:
-            return _load_kit(folder)
-        except (OSError, ValueError, KeyError) as e:
-            raise SimStudyError(f"{folder}: a damaged cache entry of simstudy ({e}); delete the "
-                                "folder and rerun") from None
-    records, policy = _expert_session(cfg, seed, progress)
-    demos = select_demonstrations(
-        records.games[0], records.steps[0], cfg.expert.demo_games_per_block,
-        cfg.expert.demo_selection, cfg.expert.demo_shortfall,
-        np.random.default_rng(np.random.SeedSequence([seed, _DEMO_STREAM])))
-    kit = TransferKit(expert=records, expert_policy=policy, demonstrations=demos)
-    if cfg.initialised_agents:
-        kit.ranking, kit.initialised = _initialised_agents(cfg, seed, cfg.expert.profile)
+        kit = _cached(folder, _load_kit)
+    else:
+        kit = _expert_kit(cfg, seed, progress)
+        _save_atomically(folder, lambda tmp: _save_kit(kit, tmp))
     kit.pretrained, kit.pretraining = {}, {}
     for cond in cfg.conditions:
-        if cond.transfer == "lfd" and cond.lfd.pretrain == "shared":
+        if cond.transfer != "lfd" or cond.lfd.pretrain != "shared":
+            continue
+        pre = _cache_root() / _pretraining_key(key, cond)
+        if (pre / "stats.json").is_file():
+            nets, stats = _cached(pre, _load_pretrained)
+        else:
             if progress is not None:
                 progress(f"pre-training the {cond.name} agent on the demonstrations", 0, 1)
-            kit.pretrained[cond.name], kit.pretraining[cond.name] = _pretrain(
-                cfg, cond, seed, demos, kit.initialised)
-    _save_kit(kit, folder)
+            assert kit.demonstrations is not None
+            nets, stats = _pretrain(cfg, cond, seed, kit.demonstrations, kit.initialised)
+            _save_atomically(pre, lambda tmp, n=nets, st=stats: _save_pretrained(n, st, tmp))
+        kit.pretrained[cond.name], kit.pretraining[cond.name] = nets, stats
+    return kit
+
+
+def _expert_kit(cfg: StudyConfig, seed: int,
+                progress: Callable[[str, int, int], None] | None) -> TransferKit:
+    """The expert's sessions (repeated while short of demonstrations, at most
+    :data:`MAX_EXPERT_SESSIONS`), the demonstrations of the one used, the initialised agents."""
+    assert cfg.expert is not None
+    e = cfg.expert
+    asked = sum(e.demo_games_per_block)
+    sessions: list[dict[str, Any]] = []
+    best: tuple[int, StudyRecords, Policy, dict[str, np.ndarray]] | None = None
+    for attempt in range(MAX_EXPERT_SESSIONS):
+        records, policy = _expert_session(cfg, seed, attempt, progress)
+        games = records.games[0]
+        try:
+            demos = select_demonstrations(
+                games, records.steps[0], e.demo_games_per_block, e.demo_selection,
+                e.demo_shortfall, np.random.default_rng(_stream(seed, _DEMO_STREAM, attempt)))
+            got = len(np.unique(demos["game"]))
+        except NoDemonstrationsError:
+            demos, got = {}, 0
+        sessions.append({"session": attempt + 1, "demonstration_games": got,
+                         "training_wins": sum(g["phase"] == "train" and g["outcome"] == "win"
+                                              for g in games)})
+        if got and (best is None or got > len(np.unique(best[3]["game"]))):
+            best = (attempt, records, policy, demos)
+        if got >= asked:
+            break
+    if best is None:
+        raise NoDemonstrationsError(
+            f"in {MAX_EXPERT_SESSIONS} sessions (seed {seed}) the simulated expert won none of "
+            "the training games the demonstrations are taken from; give the protocol more games "
+            "per block or take demonstrations from other blocks (demo_games_per_block)")
+    used, records, policy, demos = best
+    for entry in sessions:
+        entry["used"] = entry["session"] == used + 1
+    kit = TransferKit(expert=records, expert_policy=policy, demonstrations=demos,
+                      expert_sessions=sessions)
+    if cfg.initialised_agents:
+        kit.ranking, kit.initialised = _initialised_agents(cfg, seed, e.profile)
     return kit
 
 
@@ -285,23 +362,59 @@ def _cache_root() -> Path:
     return Path(base) / "simstudy" / "transfer"
 
 
-def _cache_key(cfg: StudyConfig, seed: int) -> str:
-    what = {"format": CHECKPOINT_FORMAT, "simstudy": __version__, "seed": seed,
-            "humans": asdict(ControllerParams()), "expert": asdict(cfg.expert) if cfg.expert
-            else None, "protocol": asdict(cfg.protocol), "sac": asdict(cfg.sac),
-            "game": asdict(cfg.game), "backend": cfg.backend, "device": cfg.device,
-            "initialised_agents": cfg.initialised_agents,
-            "lfd": [asdict(c) for c in cfg.conditions if c.transfer == "lfd"],
-            "name": cfg.name}
+@functools.cache
+def _code_fingerprint() -> str:
+    """A hash of simstudy's source files: a cache entry of other code is never read back."""
+    digest = hashlib.sha256()
+    for path in sorted(Path(__file__).resolve().parent.glob("*.py")):
+        digest.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def _expert_key(cfg: StudyConfig, seed: int) -> str:
+    """The cache key of the expert's part: what its sessions and the initialised agents depend
+    on (not the conditions, which change only how the participants' agents learn)."""
+    what = {"format": CHECKPOINT_FORMAT, "simstudy": __version__, "code": _code_fingerprint(),
+            "seed": seed, "humans": asdict(ControllerParams()),
+            "expert": asdict(cfg.expert) if cfg.expert else None,
+            "protocol": asdict(cfg.protocol), "sac": asdict(cfg.sac), "game": asdict(cfg.game),
+            "backend": cfg.backend, "device": cfg.device,
+            "initialised_agents": cfg.initialised_agents, "name": cfg.name}
+    return _digest(what)
+
+
+def _pretraining_key(expert_key: str, cond: Condition) -> str:
+    return "pretrained-" + _digest({"expert": expert_key, "condition": asdict(cond)})
+
+
+def _digest(what: dict[str, Any]) -> str:
     blob = json.dumps(what, sort_keys=True, default=str)
     return hashlib.sha256(blob.encode()).hexdigest()[:20]
 
 
-def _save_kit(kit: TransferKit, folder: Path) -> None:
-    tmp = folder.with_name(folder.name + f".{os.getpid()}.tmp")
-    if tmp.exists():
-        shutil.rmtree(tmp)
+def _cached(folder: Path, load: Callable[[Path], Any]) -> Any:
+    try:
+        return load(folder)
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise SimStudyError(f"{folder}: a damaged cache entry of simstudy ({e}); delete the "
+                            "folder and rerun") from None
+
+
+def _save_atomically(folder: Path, write: Callable[[Path], None]) -> None:
+    """Write a cache entry into a folder of this process, then move it into place (unless
+    another process finished the same entry first)."""
+    tmp = folder.with_name(f".{folder.name}.{os.getpid()}.tmp")
+    shutil.rmtree(tmp, ignore_errors=True)  # this process's own leftover
     tmp.mkdir(parents=True)
+    try:
+        write(tmp)
+        if not folder.exists():
+            os.replace(tmp, folder)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+
+def _save_kit(kit: TransferKit, tmp: Path) -> None:
     rec = kit.expert
     lengths = np.array([len(s) for s in rec.steps[0]], np.int64)
     save_npz(tmp / "expert_steps.npz", {"rows": np.concatenate(rec.steps[0]), "lengths": lengths})
@@ -310,20 +423,25 @@ def _save_kit(kit: TransferKit, folder: Path) -> None:
     save_npz(tmp / "demonstrations.npz", kit.demonstrations)
     if kit.initialised is not None:
         save_npz(tmp / "initialised.npz", kit.initialised)
-    for name, nets in (kit.pretrained or {}).items():
-        save_npz(tmp / f"pretrained-{_safe(name)}.npz", nets)
     meta = {"games": rec.games[0], "sessions": rec.sessions[0],
             "profile": asdict(rec.profiles[0]), "ranking": kit.ranking,
-            "pretrained": sorted(kit.pretrained or {}), "pretraining": kit.pretraining}
+            "expert_sessions": kit.expert_sessions}
     (tmp / "kit.json").write_text(json.dumps(meta, sort_keys=True), encoding="utf-8")
-    if folder.exists():  # another process finished the same entry first
-        shutil.rmtree(tmp)
-        return
-    os.replace(tmp, folder)
 
 
-def _safe(name: str) -> str:
-    return "".join(ch if ch.isalnum() else "_" for ch in name)
+def _save_pretrained(nets: dict[str, np.ndarray], stats: dict[str, float], tmp: Path) -> None:
+    save_npz(tmp / "networks.npz", nets)
+    (tmp / "stats.json").write_text(json.dumps(stats, sort_keys=True), encoding="utf-8")
+
+
+def _load_pretrained(folder: Path) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+    stats = json.loads((folder / "stats.json").read_text(encoding="utf-8"))
+    return _arrays(folder / "networks.npz"), stats
+
+
+def _arrays(path: Path) -> dict[str, np.ndarray]:
+    with np.load(path, allow_pickle=False) as z:
+        return {k: z[k] for k in z.files}
 
 
 def _load_kit(folder: Path) -> TransferKit:
@@ -334,15 +452,9 @@ def _load_kit(folder: Path) -> TransferKit:
     profile = HumanProfile(**meta["profile"])
     records = StudyRecords(["expert"], ["expert"], [profile], [meta["games"]], [steps],
                            [meta["sessions"]])
-
-    def arrays(name: str) -> dict[str, np.ndarray]:
-        with np.load(folder / name, allow_pickle=False) as z:
-            return {k: z[k] for k in z.files}
-
     return TransferKit(
         expert=records, expert_policy=Policy.load(folder / "expert_policy.npz"),
-        demonstrations=arrays("demonstrations.npz"), ranking=meta["ranking"],
-        initialised=arrays("initialised.npz") if (folder / "initialised.npz").is_file()
-        else None,
-        pretrained={n: arrays(f"pretrained-{_safe(n)}.npz") for n in meta["pretrained"]},
-        pretraining=meta["pretraining"])
+        demonstrations=_arrays(folder / "demonstrations.npz"), ranking=meta["ranking"],
+        initialised=_arrays(folder / "initialised.npz")
+        if (folder / "initialised.npz").is_file() else None,
+        expert_sessions=meta["expert_sessions"])
