@@ -6,6 +6,7 @@ All functions take the tidy ``games`` or ``steps`` table of a :class:`~hrcstats.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Literal
 
@@ -16,9 +17,11 @@ from hrcstats.columns import BLOCK_COLUMNS
 from hrcstats.errors import DesignError
 
 __all__ = [
+    "MAX_GRID_CELLS",
     "WORKSPACE",
     "DistanceNormalization",
     "block_measures",
+    "grid_shape",
     "group_summary",
     "interaction_time",
     "normalized_distance",
@@ -211,6 +214,49 @@ def group_summary(
     return stats.rename_axis("group").reset_index()
 
 
+MAX_GRID_CELLS = 250_000
+"""Most cells an occupancy grid may have (500 x 500; the 1 cm default has 19 x 19 over the
+game's workspace): each cell is one row of :func:`occupancy`'s table."""
+
+
+def grid_shape(workspace: dict[str, tuple[float, float]], cell_m: float) -> tuple[int, int]:
+    """Cells along x and y of an occupancy grid with cells of ``cell_m`` over ``workspace``.
+
+    Raises
+    ------
+    DesignError
+        ``cell_m`` is not positive, or the grid would have more than :data:`MAX_GRID_CELLS`
+        cells (the message gives its size and the smallest cell that fits).
+
+    Examples
+    --------
+    >>> grid_shape({"x": (-0.356, -0.174), "y": (0.162, 0.343)}, 0.01)
+    (19, 19)
+    """
+    if not (isinstance(cell_m, int | float) and math.isfinite(cell_m) and cell_m > 0):
+        raise DesignError(f"cell_m must be a positive number of metres, got {cell_m!r}")
+    width = workspace["x"][1] - workspace["x"][0]
+    height = workspace["y"][1] - workspace["y"][0]
+    nx, ny = (max(1, math.ceil(round(span / cell_m, 9))) for span in (width, height))
+    if nx * ny > MAX_GRID_CELLS:
+        smallest = math.sqrt(width * height / MAX_GRID_CELLS)
+        raise DesignError(
+            f"cell_m = {cell_m:g} needs a grid of {nx:,} x {ny:,} = {nx * ny:,} cells "
+            f"({_size(nx * ny * 8)} for its counts alone); at most {MAX_GRID_CELLS:,} cells "
+            f"are drawn: choose cell_m >= {smallest:.2g} m for this workspace"
+        )
+    return nx, ny
+
+
+def _size(n_bytes: float) -> str:
+    units = ("bytes", "KiB", "MiB", "GiB", "TiB")
+    i = 0
+    while n_bytes >= 1024 and i < len(units) - 1:
+        n_bytes /= 1024
+        i += 1
+    return f"{n_bytes:,.0f} bytes" if i == 0 else f"{n_bytes:,.1f} {units[i]}"
+
+
 def occupancy(
     steps: pd.DataFrame,
     *,
@@ -231,7 +277,8 @@ def occupancy(
         Columns that define one grid (default: one per participant, phase and block). Pass
         ``("group", "phase", "block")`` to pool a group.
     cell_m
-        Cell size in metres on a grid over ``workspace`` (default 1 cm, as the thesis states).
+        Cell size in metres on a grid over ``workspace`` (default 1 cm, as the thesis states);
+        at most :data:`MAX_GRID_CELLS` cells (:func:`grid_shape`).
     workspace
         ``{"x": (low, high), "y": (low, high)}``; default :data:`WORKSPACE`. Positions outside
         are counted in the nearest edge cell.
@@ -254,8 +301,7 @@ def occupancy(
     frames = []
     if bins is None:
         ws = WORKSPACE if workspace is None else workspace
-        if not cell_m > 0:
-            raise DesignError(f"cell_m must be positive, got {cell_m!r}")
+        grid_shape(ws, cell_m)
         x_edges = _edges(ws["x"], cell_m)
         y_edges = _edges(ws["y"], cell_m)
     for key, part in steps.groupby(by, observed=True, sort=True):

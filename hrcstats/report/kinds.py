@@ -27,15 +27,22 @@ of that name; any other key, anywhere, is an error naming the file, the section 
 
 A kind is named by its folder in :func:`hrcstats.resources.reports_dir` (``"thesis"``), or given
 as the path of any folder holding a ``report.toml`` (whose templates may extend the shared ones).
+A bare name is always a built-in kind, never a folder of the current directory: a folder of
+one's own is given as a path (``./thesis``, ``labs/our_kind``). Its ``report.toml`` and every
+template must be files inside it (symbolic links that leave it are refused), and its templates
+render in a sandbox (:class:`hrcstats.report.render.TemplateSandbox`), so a kind cannot run
+code.
 """
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from hrcstats.errors import HrcStatsError
+from hrcstats.errors import DesignError, HrcStatsError
+from hrcstats.measures import grid_shape
 from hrcstats.report.options import (
     SECTION_OPTIONS,
     OptionError,
@@ -44,14 +51,16 @@ from hrcstats.report.options import (
     section_options,
 )
 from hrcstats.resources import read_toml, reports_dir
+from hrcstats.study import Study
 
 __all__ = ["SECTION_IDS", "KindError", "ReportKind", "SectionSpec", "available_kinds",
-           "load_kind"]
+           "check_kind_for_study", "load_kind"]
 
 SECTION_IDS: tuple[str, ...] = tuple(SECTION_OPTIONS)
 """The section ids a kind may list."""
 
 _ENTRY_KEYS = ("id", "title", "intro", "template")
+_TEXT_KEYS = ("title", "description", "template")
 
 
 class KindError(HrcStatsError, ValueError):
@@ -77,6 +86,9 @@ class SectionSpec:
     template
         The template that shows the section ("" = ``sections/<id>.html.j2`` of the kind, of
         ``reports/_shared``, or the generic one).
+    own_keys
+        The option keys the entry sets itself (the others come from ``[options]`` or are the
+        defaults), so that an error can name where a value was written.
     """
 
     id: str
@@ -84,6 +96,7 @@ class SectionSpec:
     options: Any = None
     intro: str = ""
     template: str = ""
+    own_keys: tuple[str, ...] = ()
 
     def resolved_options(self) -> Any:
         """The options, the section's defaults when none were given."""
@@ -170,8 +183,40 @@ def _sections(entries: Any, defaults: dict[str, Any], problems: list[str]
             problems.append(str(e))
             continue
         sections.append(SectionSpec(sid, texts["title"], options, texts["intro"],
-                                    texts["template"]))
+                                    texts["template"], tuple(sorted(own))))
     return sections
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    """Whether ``path`` is a file inside ``folder`` once every symbolic link is followed."""
+    return path.is_file() and path.resolve().is_relative_to(folder.resolve())
+
+
+def _is_path(kind: str | Path) -> bool:
+    """Whether ``kind`` names a folder (a path the user gave) rather than a built-in kind."""
+    if isinstance(kind, Path):
+        return True
+    return kind.startswith(".") or "/" in kind or os.sep in kind or (
+        os.altsep is not None and os.altsep in kind)
+
+
+def _kind_folder(kind: str | Path) -> Path:
+    if not _is_path(kind):
+        if str(kind) in available_kinds():
+            return reports_dir() / str(kind)
+        raise KindError(
+            f"report kind {str(kind)!r} not found: it is not a built-in kind "
+            f"({', '.join(available_kinds())}); to use a folder of your own, give its path "
+            f"(./{kind} or path/to/{kind})"
+        )
+    folder = Path(kind)
+    if not (folder / "report.toml").is_file():
+        raise KindError(f"report kind {str(kind)!r} not found: {folder} is not a folder "
+                        "containing report.toml")
+    if not _inside(folder / "report.toml", folder):
+        raise KindError(f"{folder / 'report.toml'} is a symbolic link to a file outside the "
+                        "kind's folder; copy the file into the folder instead")
+    return folder
 
 
 def load_kind(kind: str | Path) -> ReportKind:
@@ -180,29 +225,26 @@ def load_kind(kind: str | Path) -> ReportKind:
     Parameters
     ----------
     kind
-        A built-in kind's name (``"thesis"``, ``"summary"``) or a folder with a ``report.toml``.
+        A built-in kind's name (``"thesis"``, ``"summary"``), or the path of a folder with a
+        ``report.toml`` (a :class:`~pathlib.Path`, or a text that contains a path separator or
+        starts with ``.``; a bare name is never looked up in the current folder).
 
     Raises
     ------
     KindError
-        The kind does not exist or its ``report.toml`` is invalid: not TOML, no template, an
-        unknown section id, an unknown option key or a value of the wrong type (the message
-        names the file, the section and the key).
+        The kind does not exist or its ``report.toml`` is invalid: not TOML, a title that is not
+        text, no template (or one outside the kind's folder), an unknown section id, an unknown
+        option key, a value of the wrong type or out of its range (the message names the file,
+        the section and the key).
     """
-    folder = Path(kind)
-    if not (folder / "report.toml").is_file():
-        folder = reports_dir() / str(kind)
+    folder = _kind_folder(kind)
     manifest = folder / "report.toml"
-    if not manifest.is_file():
-        raise KindError(
-            f"report kind {str(kind)!r} not found: it is neither a built-in kind "
-            f"({', '.join(available_kinds())}) nor a folder containing report.toml"
-        )
     raw = read_toml(manifest, KindError)
-    problems = []
+    problems = [f"{key} = {raw[key]!r} must be a text" for key in _TEXT_KEYS
+                if key in raw and not isinstance(raw[key], str)]
     template = raw.get("template", "index.html.j2")
-    if not isinstance(template, str) or not (folder / template).is_file():
-        problems.append(f"template = {template!r} is not a file in {folder}")
+    if isinstance(template, str) and not _inside(folder / template, folder):
+        problems.append(f"template = {template!r} is not a file inside {folder}")
     defaults = raw.get("options", {})
     if not isinstance(defaults, dict):
         problems.append("[options] must be a table")
@@ -227,3 +269,62 @@ def load_kind(kind: str | Path) -> ReportKind:
         sections=tuple(sections),
         defaults=dict(defaults),
     )
+
+
+def check_kind_for_study(kind: ReportKind, study: Study, compare: Study | None = None) -> None:
+    """Check the options of ``kind`` that depend on the study: the groups that ``group_order``
+    names and the size of the heatmaps' grid.
+
+    Parameters
+    ----------
+    kind
+        The report kind.
+    study
+        The study the report is about.
+    compare
+        The study compared with it (``--compare``), if any; the ``comparison`` section's
+        ``group_order`` may name the groups of either study.
+
+    Raises
+    ------
+    KindError
+        A ``group_order`` names a group the study does not have, or ``cell_m`` makes a grid
+        too large for the study's workspace (the message names the kind's file, the section or
+        ``[options]``, the key, and what the study has).
+    """
+    manifest = kind.folder / "report.toml"
+    specs = list(kind.sections)
+    if compare is not None and not any(s.id == "comparison" for s in specs):
+        specs.append(kind.spec("comparison"))
+    for spec in specs:
+        options = spec.resolved_options()
+        for key in ("group_order", "cell_m"):
+            if not hasattr(options, key):
+                continue
+            problem = _study_problem(key, getattr(options, key), spec.id, study, compare)
+            if problem:
+                where = ("[options]" if key in kind.defaults and key not in spec.own_keys
+                         else f"[[sections]] id = {spec.id!r}")
+                raise KindError(f"{manifest}: {where}: {problem}")
+
+
+def _study_problem(key: str, value: Any, section: str, study: Study,
+                   compare: Study | None) -> str:
+    """What is wrong with option ``key`` of ``section`` for ``study`` ("" if nothing)."""
+    if key == "cell_m":
+        (x0, x1), (y0, y1) = study.design.workspace
+        try:
+            grid_shape({"x": (x0, x1), "y": (y0, y1)}, value)
+        except DesignError as e:
+            return str(e)
+        return ""
+    known = list(study.groups)
+    if section == "comparison" and compare is not None:
+        known += [g for g in compare.groups if g not in known]
+    unknown = [g for g in value if g not in known]
+    if not unknown:
+        return ""
+    return (f"group_order = {list(value)!r} names {'group' if len(unknown) == 1 else 'groups'} "
+            f"{', '.join(repr(g) for g in unknown)}, which the study does not have (its "
+            f"groups: {', '.join(known)}); list two of them, or leave group_order out to "
+            "compare the study's groups with the design's first group last")

@@ -182,8 +182,8 @@ class MannWhitneyOptions:
     """``mann_whitney``."""
 
     group_order: tuple[str, ...] = ()
-    """The two groups in the order of the tests: U is the first group's. Default (or when the
-    study lacks them): the study's groups with the design's first group last."""
+    """The two groups in the order of the tests: U is the first group's. Default: the study's
+    groups with the design's first group last. A group the study does not have is an error."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -209,7 +209,8 @@ class ComparisonOptions(_RobustTest):
     """``comparison``."""
 
     group_order: tuple[str, ...] = ()
-    """As the option of ``mann_whitney``."""
+    """As the option of ``mann_whitney``; it may name the groups of either study, and a study
+    without both of them compares its own groups."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -274,6 +275,42 @@ class _Mismatch(Exception):
     pass
 
 
+_RANGES: dict[str, tuple[float, bool, float, bool, str]] = {
+    # key: (lowest, lowest allowed?, highest, highest allowed?, why)
+    "tr": (0.0, True, 0.5, False,
+           "the proportion trimmed from each end of the data; 0.5 or more trims all of it"),
+    "nboot": (1, True, 100_000, True,
+              "beyond 100,000 resamples the Monte Carlo error of a p value (at most 0.0016) no "
+              "longer changes its three printed decimals; each resample reruns the test"),
+    "seed": (0, True, 2**63 - 1, True, "numpy's random generators take non-negative seeds"),
+    "max_notes": (0, True, math.inf, True, "how many notes the page lists"),
+    "cell_m": (0.0, False, 1.0, True,
+               "the heatmaps' cell size in metres; the game's workspace is about 0.2 m wide"),
+}
+"""The accepted ranges of the numeric options."""
+
+
+def _range_text(low: float, low_ok: bool, high: float, high_ok: bool) -> str:
+    if math.isinf(high):
+        return f"{'at least' if low_ok else 'more than'} {low:g}"
+    return (f"from {low:g} ({'inclusive' if low_ok else 'exclusive'}) to {high:g} "
+            f"({'inclusive' if high_ok else 'exclusive'})")
+
+
+def _check_value(key: str, value: Any, where: str) -> None:
+    """Raise :class:`OptionError` when a well-typed ``value`` is outside what ``key`` takes."""
+    if key in _RANGES:
+        low, low_ok, high, high_ok, why = _RANGES[key]
+        above = value > low if not low_ok else value >= low
+        below = value < high if not high_ok else value <= high
+        if not (above and below):
+            raise OptionError(f"{where}: {key} = {value!r} must be "
+                              f"{_range_text(low, low_ok, high, high_ok)} ({why})")
+    if key == "group_order" and value and (len(value) != 2 or value[0] == value[1]):
+        raise OptionError(f"{where}: group_order = {list(value)!r} must name two different "
+                          "groups (the two compared), or be left out")
+
+
 def _convert(value: Any, hint: Any) -> Any:
     """``value`` (as TOML gives it) as a value of type ``hint``; :class:`_Mismatch` if not."""
     origin = get_origin(hint)
@@ -326,6 +363,7 @@ def _build(cls: type, values: Mapping[str, Any], where: str) -> Any:
         except _Mismatch:
             raise OptionError(f"{where}: {key} = {value!r} is not {_describe(fields[key])}"
                               ) from None
+        _check_value(key, kwargs[key], where)
     return cls(**kwargs)
 
 

@@ -21,6 +21,7 @@ from _report_support import write_tiny_study, write_tiny_surveys
 from hrcstats import load_study
 from hrcstats.cli import app
 from hrcstats.manifest import Manifest
+from hrcstats.outputs import OutputError
 from hrcstats.report import KindError, ReportError, available_kinds, build_report, load_kind
 from hrcstats.stats import robust_mixed_anova
 
@@ -128,7 +129,7 @@ def test_html_is_self_contained(full_report):
 def test_existing_report_is_replaced_only_when_complete(tiny, tmp_path, monkeypatch):
     out = tmp_path / "r"
     build_report(tiny, out_dir=out, kind="summary")
-    (out / "stale.txt").write_text("old")
+    (out / "index.html").write_text("old")
     import hrcstats.report.render as render
 
     def broken(*args, **kwargs):
@@ -137,11 +138,11 @@ def test_existing_report_is_replaced_only_when_complete(tiny, tmp_path, monkeypa
     monkeypatch.setattr(render, "_write_csv", broken)
     with pytest.raises(RuntimeError):
         build_report(tiny, out_dir=out, kind="summary")
-    assert (out / "stale.txt").exists()  # the old report is untouched
+    assert (out / "index.html").read_text() == "old"  # the old report is untouched
     assert [p.name for p in tmp_path.iterdir()] == ["r"]  # no partial folder left behind
     monkeypatch.undo()
     build_report(tiny, out_dir=out, kind="summary")
-    assert not (out / "stale.txt").exists()
+    assert (out / "index.html").read_text() != "old"
     assert [p.name for p in tmp_path.iterdir()] == ["r"]
 
 
@@ -149,9 +150,19 @@ def test_refuses_to_replace_a_folder_that_is_not_a_report(tiny, tmp_path):
     out = tmp_path / "data"
     out.mkdir()
     (out / "precious.csv").write_text("1,2\n")
-    with pytest.raises(ReportError, match="refusing to replace"):
+    with pytest.raises(OutputError, match=r"holds entries hrcstats report did not write "
+                       r"\(precious.csv\) without a marker; refusing to replace it"):
         build_report(tiny, out_dir=out)
     assert (out / "precious.csv").read_text() == "1,2\n"
+
+
+def test_a_file_added_to_a_report_stops_its_replacement(tiny, tmp_path):
+    out = tmp_path / "r"
+    build_report(tiny, out_dir=out, kind="summary")
+    (out / "my_notes.txt").write_text("mine")
+    with pytest.raises(OutputError, match=r"did not write \(my_notes.txt\)"):
+        build_report(tiny, out_dir=out, kind="summary")
+    assert (out / "my_notes.txt").read_text() == "mine"
 
 
 def test_summary_kind_and_a_custom_kind_folder(tiny, tmp_path):
