@@ -35,8 +35,6 @@ workspace are those of :class:`hrcstats.manifest.Design` (the original study's).
 from __future__ import annotations
 
 import os
-import shutil
-import tempfile
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -45,9 +43,13 @@ import numpy as np
 
 from hrcstats.instruments import Instrument, load_instrument
 from hrcstats.manifest import Design, Manifest, Survey, Team
+from hrcstats.outputs import replace_output
 from hrcstats.sources.ros1_csv import GAME_LOG_COLUMNS, STEP_LOG_COLUMNS
 
-__all__ = ["example_study_path", "make_example_study"]
+__all__ = ["WRITER", "example_study_path", "make_example_study"]
+
+WRITER = "hrcstats example-study"
+"""The writer named in the example study folder's marker (:mod:`hrcstats.outputs`)."""
 
 _DESIGN = Design()
 _GOAL = np.array(_DESIGN.goal)
@@ -267,6 +269,10 @@ def make_example_study(out: str | os.PathLike[str], *, seed: int = 7, games_per_
                        participant_ids: Sequence[str] = ()) -> Path:
     """Write the synthetic example study folder ``out`` (replacing an earlier one atomically).
 
+    ``out`` may be new, empty, or an earlier example study (a report written into it, such as
+    ``out/report``, is kept); any other folder is refused, so nothing this function did not
+    write is ever deleted (:func:`hrcstats.outputs.replace_output`).
+
     Parameters
     ----------
     out
@@ -296,6 +302,12 @@ def make_example_study(out: str | os.PathLike[str], *, seed: int = 7, games_per_
     pathlib.Path
         The study folder.
 
+    Raises
+    ------
+    hrcstats.outputs.OutputError
+        ``out`` holds files this function did not write, another command is writing it, or the
+        disk refuses.
+
     Notes
     -----
     The statistical model of the games is described in the module docstring.
@@ -304,9 +316,7 @@ def make_example_study(out: str | os.PathLike[str], *, seed: int = 7, games_per_
     ids = _participant_ids(participant_ids, participants_per_group, reference)
     rng = np.random.default_rng(seed)
     teams = _teams(ids, reference, rng)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent if out.parent.exists()
-                                else None))
-    try:
+    with replace_output(out, writer=WRITER) as tmp:
         schedule = [("test", 0)] + [(phase, b) for b in range(1, training_sessions + 1)
                                     for phase in ("train", "test")]
         block_wins: dict[str, list[int]] = {t.id: [] for t in teams}
@@ -346,13 +356,6 @@ def make_example_study(out: str | os.PathLike[str], *, seed: int = 7, games_per_
             title=title,
         )
         manifest.write(tmp)
-        if out.exists():
-            shutil.rmtree(out)
-        out.parent.mkdir(parents=True, exist_ok=True)
-        tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out
 
 

@@ -373,8 +373,8 @@ def report_options(raw: Mapping[str, Any]) -> ReportOptions:
     Raises
     ------
     OptionError
-        A key of ``[options]`` is no option of the report or of any section, or a report-wide
-        value has the wrong type.
+        A key of ``[options]`` is no option of the report or of any section, or a value has the
+        wrong type or is out of its range.
     """
     known = known_option_names()
     unknown = sorted(set(raw) - known)
@@ -382,6 +382,9 @@ def report_options(raw: Mapping[str, Any]) -> ReportOptions:
         raise OptionError(f"[options]: unknown key {unknown[0]!r}; the known keys are "
                           f"{', '.join(sorted(known))}")
     own = set(_fields(ReportOptions))
+    for key in sorted(set(raw) - own):  # a section default: checked even if no section uses it
+        cls = next(c for c in SECTION_OPTIONS.values() if key in _fields(c))
+        _build(cls, {key: raw[key]}, "[options]")
     return _build(ReportOptions, {k: v for k, v in raw.items() if k in own}, "[options]")
 
 
