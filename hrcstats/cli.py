@@ -19,6 +19,7 @@ import typer
 from hrcstats import __version__
 from hrcstats.errors import HrcStatsError, StudyError
 from hrcstats.measures import DistanceNormalization, block_measures, normalized_distance
+from hrcstats.outputs import write_csv
 from hrcstats.study import Study, load_study
 
 __all__ = ["app", "main"]
@@ -42,7 +43,8 @@ StudyArg = Annotated[
 ]
 OutOption = Annotated[
     Path | None,
-    typer.Option("--out", "-o", help="Write the CSV to this file instead of standard output."),
+    typer.Option("--out", "-o", help="Write the CSV to this file instead of standard output "
+                 "(cells a spreadsheet would run as formulas start with a quote)."),
 ]
 PhaseOption = Annotated[Phase, typer.Option(help="Which games: test, train or all.")]
 
@@ -83,15 +85,11 @@ def _select_phase(table: pd.DataFrame, phase: Phase) -> pd.DataFrame:
 
 
 def _write_csv(table: pd.DataFrame, out: Path | None) -> None:
-    text = table.to_csv(index=False, float_format="%.10g", lineterminator="\n")
-    if out is None:
-        sys.stdout.write(text)
-        return
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.partial")
-    tmp.write_text(text, encoding="utf-8")
-    tmp.replace(out)
-    typer.echo(f"wrote {out} ({len(table)} rows)", err=True)
+    """The table as spreadsheet-safe CSV (:func:`hrcstats.outputs.write_csv`) on standard
+    output or, written completely or not at all, in the file ``out``."""
+    write_csv(table, sys.stdout if out is None else out, index=False, float_format="%.10g")
+    if out is not None:
+        typer.echo(f"wrote {out} ({len(table)} rows)", err=True)
 
 
 def _games(study: Study, phase: Phase, normalize: Normalization) -> pd.DataFrame:

@@ -11,8 +11,20 @@ from typing import Annotated
 import typer
 
 from hrcstats.errors import HrcStatsError
+from hrcstats.outputs import OutputError, check_output_file, write_csv
 
 __all__ = ["register", "score"]
+
+
+def _check_outputs(file: Path, out: Path | None, reliability: Path | None) -> None:
+    """Refuse, before the work, output files that are folders, the export itself, or one
+    file given twice."""
+    targets = {option: check_output_file(path, inputs=(file,))
+               for option, path in (("--out", out), ("--reliability", reliability))
+               if path is not None}
+    if len(targets) == 2 and targets["--out"].resolve() == targets["--reliability"].resolve():
+        raise OutputError(f"--out and --reliability name the same file {targets['--out']}; "
+                          "give two files")
 
 
 def _pairs(values: list[str] | None, option: str, sep: str) -> dict[str, str]:
@@ -38,7 +50,8 @@ def score(
              "file): instruments, participant column, occasion and coding in one step. Default: "
              "detected from the headers when no --instrument is given.")] = None,
     out: Annotated[Path | None, typer.Option(
-        "--out", "-o", help="Write the scores CSV here (default: standard output).")] = None,
+        "--out", "-o", help="Write the scores CSV to this file (default: standard output); "
+        "cells a spreadsheet would run as formulas start with a quote.")] = None,
     strict: Annotated[bool, typer.Option(
         help="Treat every problem found in the export as an error (exit code 1).")] = False,
     dialect: Annotated[str, typer.Option(
@@ -49,7 +62,8 @@ def score(
     encoding: Annotated[str | None, typer.Option(
         help="Force the text encoding (default: detect UTF-8, UTF-16, cp1253).")] = None,
     delimiter: Annotated[str | None, typer.Option(
-        help="Force the field separator (default: sniffed).")] = None,
+        help="Force the field separator: ',', ';', '|' or a tab ('\\t' or 'tab'; default: "
+             "sniffed).")] = None,
     sheet: Annotated[str | None, typer.Option(help="XLSX sheet to read.")] = None,
     participant_column: Annotated[str | None, typer.Option(
         help="Column of the participant codes (default: detected).")] = None,
@@ -86,6 +100,7 @@ def score(
     from hrcstats.scoring import SurveyError, score_survey
 
     try:
+        _check_outputs(file, out, reliability)
         result = score_survey(
             file, tuple(instrument or ()), form=form,
             dialect=dialect, encoding=encoding,
@@ -98,7 +113,7 @@ def score(
         )
         text = result.to_csv(out)
         if reliability is not None:
-            result.reliability.to_csv(reliability, index=False, lineterminator="\n")
+            write_csv(result.reliability, reliability, index=False)
     except SurveyError as e:
         for p in e.problems:
             typer.echo(f"problem: {p.message}", err=True)

@@ -27,6 +27,7 @@ The names used beside an output folder ``NAME`` cannot collide with a user's fil
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import errno
 import json
@@ -48,6 +49,7 @@ from hrcstats.errors import OutputError
 __all__ = [
     "MARKER",
     "OutputError",
+    "check_output_file",
     "check_output_folder",
     "output_lock",
     "read_csv",
@@ -214,6 +216,50 @@ def check_output_folder(out: StrPath, *, writer: str, inputs: Sequence[StrPath] 
             f"{advice}"
         )
     return path
+
+
+def check_output_file(path: StrPath, *, inputs: Sequence[StrPath] = ()) -> Path:
+    """Check that the file ``path`` may be written (a new file, or one to replace).
+
+    Parameters
+    ----------
+    path
+        The output file.
+    inputs
+        Files the command reads; ``path`` may not be one of them.
+
+    Returns
+    -------
+    pathlib.Path
+        The absolute path (a symbolic link replaced by its target).
+
+    Raises
+    ------
+    OutputError
+        ``path`` is a folder, a broken symbolic link or one of ``inputs``.
+
+    Examples
+    --------
+    >>> import tempfile, pathlib
+    >>> folder = pathlib.Path(tempfile.mkdtemp())
+    >>> check_output_file(folder)
+    Traceback (most recent call last):
+    ...
+    hrcstats.errors.OutputError: ... is a folder, not a file; give a file name such as ...
+    """
+    file = _absolute(path)
+    if file.is_dir():
+        raise OutputError(f"the output file {file} is a folder, not a file; give a file name "
+                          f"such as {file / 'table.csv'}")
+    if file.is_symlink() and not file.exists():
+        raise OutputError(f"the output file {file} is a broken symbolic link; remove it or "
+                          "choose another file")
+    resolved = file.resolve()
+    for item in inputs:
+        if Path(item).expanduser().resolve() == resolved:
+            raise OutputError(f"the output file {file} is an input of the command; writing it "
+                              "would replace the input. Choose another file")
+    return file
 
 
 # ---- the lock -----------------------------------------------------------------------------------
@@ -515,9 +561,16 @@ def write_csv(frame: pd.DataFrame, path: StrPath | Any, **to_csv_kwargs: Any) ->
     frame
         The table.
     path
-        The file (or an open text stream) to write.
+        The file (or an open text stream) to write. A file is written completely or not at
+        all (through a temporary file beside it); missing folders are created.
     **to_csv_kwargs
         Passed to :meth:`pandas.DataFrame.to_csv`; by default UTF-8 and ``"\\n"`` line ends.
+
+    Raises
+    ------
+    OutputError
+        ``path`` is a folder (:func:`check_output_file`), or the disk refuses (read-only, full,
+        no permission).
 
     Notes
     -----
@@ -535,12 +588,24 @@ def write_csv(frame: pd.DataFrame, path: StrPath | Any, **to_csv_kwargs: Any) ->
     '@SUM(A1),-2
     """
     kwargs = {"lineterminator": "\n", **to_csv_kwargs}
-    if isinstance(path, str | os.PathLike):
-        kwargs.setdefault("encoding", "utf-8")
     safe = spreadsheet_safe(frame)
     if "quoting" not in kwargs and _holds_carriage_return(safe):
         kwargs["quoting"] = csv.QUOTE_NONNUMERIC
-    safe.to_csv(path, **kwargs)
+    if not isinstance(path, str | os.PathLike):
+        safe.to_csv(path, **kwargs)
+        return
+    encoding = kwargs.pop("encoding", "utf-8")
+    file = check_output_file(path)
+    tmp = file.parent / f".{file.name}.hrcstats-tmp-{uuid.uuid4().hex}"
+    try:
+        file.parent.mkdir(parents=True, exist_ok=True)
+        with tmp.open("w", encoding=encoding, newline="") as f:
+            safe.to_csv(f, **kwargs)
+        os.replace(tmp, file)
+    except OSError as e:
+        with contextlib.suppress(OSError):
+            tmp.unlink(missing_ok=True)
+        raise _os_error(file, e) from None
 
 
 def read_csv(path: StrPath | Any, **kw: Any) -> pd.DataFrame:

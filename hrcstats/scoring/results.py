@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import io
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -9,6 +10,7 @@ from pathlib import Path
 import pandas as pd
 
 from hrcstats.instruments import Instrument
+from hrcstats.outputs import write_csv
 from hrcstats.scoring.problems import SurveyProblem
 
 __all__ = ["SurveyScores"]
@@ -82,9 +84,14 @@ class SurveyScores:
         return [p.message for p in self.problems]
 
     def to_csv(self, path: str | os.PathLike[str] | None = None) -> str:
-        """Write :meth:`wide` as CSV (``path`` or return the text); floats with up to 10
-        significant digits, ``\\n`` line ends, so the output is byte-stable."""
-        text = self.wide().to_csv(index=False, lineterminator="\n", float_format="%.10g")
+        """Write :meth:`wide` as CSV (to ``path`` if given) and return the text; floats with up
+        to 10 significant digits, ``\\n`` line ends, so the output is byte-stable. Text cells
+        a spreadsheet would run as formulas get a leading quote
+        (:func:`hrcstats.outputs.write_csv`; :func:`hrcstats.outputs.read_csv` reads them
+        back unchanged)."""
+        wide = self.wide()
+        buffer = io.StringIO()
+        write_csv(wide, buffer, index=False, float_format="%.10g")
         if path is not None:
-            Path(path).write_text(text, encoding="utf-8")
-        return text
+            write_csv(wide, path, index=False, float_format="%.10g")
+        return buffer.getvalue()

@@ -225,9 +225,10 @@ def match_columns(
 
 
 def find_participant_column(table: SurveyTable, requested: str | None) -> str:
-    """The column holding participant codes: ``requested`` (a header or label), else the first
-    header (or label) that reads like a participant code (the dialect's own id headers first,
-    then the usual ones in English and Greek)."""
+    """The column holding participant codes: ``requested`` (a header or label), else the one
+    header (or label) that reads like a participant code (the dialect's own id headers, then
+    the usual ones in English and Greek); two such columns are ambiguous, an error naming
+    both."""
     headers = list(table.data.columns)
     if requested:
         if requested in headers:
@@ -240,12 +241,24 @@ def find_participant_column(table: SurveyTable, requested: str | None) -> str:
                         f"{headers[:12]}{' ...' if len(headers) > 12 else ''}")
     own = (tuple(normalize_text(h) for h in get_dialect(table.dialect).id_headers)
            if table.dialect in dialect_names() else ())
+    found: list[str] = []
     for wanted in (*own, *_PARTICIPANT_HEADERS):
         for h in headers:
             if h in table.meta_columns and wanted != "record_id" and wanted not in own:
                 continue
-            if normalize_text(h) == wanted or normalize_text(table.labels.get(h, "")) == wanted:
-                return h
+            if h not in found and (normalize_text(h) == wanted
+                                   or normalize_text(table.labels.get(h, "")) == wanted):
+                found.append(h)
+    if len(found) > 1:
+        names = " and ".join(repr(h) for h in found[:2]) + (
+            f" (and {len(found) - 2} more)" if len(found) > 2 else "")
+        raise DataError(
+            f"{table.name}: columns {names} both look like the participant code; name the one "
+            f"to use with participant_column = {json.dumps(found[0], ensure_ascii=False)} in "
+            "[[surveys]] (--participant-column on the command line)"
+        )
+    if found:
+        return found[0]
     raise DataError(
         f"{table.name}: no column looks like the participant code (tried headers such as "
         "'Participant', 'Participant code', 'Κωδικός συμμετέχοντα', 'record_id'); name it "

@@ -110,6 +110,25 @@ def _unique_headers(headers: Sequence[str]) -> list[str]:
     return out
 
 
+_TAB_NAMES = ("\\t", "tab", "TAB")
+"""How a tab may be given on a command line, where typing the character itself is awkward."""
+_DELIMITERS = (",", ";", "\t", "|")
+"""The separators a survey export may be forced to (a system file such as a password file,
+split at ``:``, would otherwise read as a table whose headers an error message shows)."""
+
+
+def _delimiter(delimiter: str | None) -> str | None:
+    """The separator requested, checked: one of :data:`_DELIMITERS`."""
+    if delimiter is None:
+        return None
+    if delimiter in _TAB_NAMES:
+        return "\t"
+    if delimiter not in _DELIMITERS:
+        raise DataError(f"delimiter {delimiter!r} is not a separator of survey exports; use "
+                        "',', ';', '|' or a tab ('\\t' or 'tab')")
+    return delimiter
+
+
 def _delim_name(delimiter: str) -> str:
     return {",": "comma", ";": "semicolon", "\t": "tab"}.get(delimiter, repr(delimiter))
 
@@ -203,7 +222,8 @@ def read_survey(
     encoding
         Force an encoding (default: UTF-8 with or without BOM, UTF-16 with BOM, else cp1253).
     delimiter
-        Force the field separator (default: sniffed among ``,``, ``;`` and tab).
+        Force the field separator: ``,``, ``;``, ``|`` or a tab (also ``"\\t"`` or ``"tab"``;
+        default: sniffed among ``,``, ``;`` and tab).
     sheet
         XLSX only: the sheet (default ``Form responses 1`` when present, else the first).
 
@@ -215,15 +235,23 @@ def read_survey(
     Raises
     ------
     DataError
-        The file does not exist, cannot be decoded or parsed, or has no data rows.
+        The file does not exist, cannot be decoded or parsed, has a single column (it is no
+        export; its content is not shown), or has no data rows; ``delimiter`` is not a
+        separator of exports.
     """
     path = Path(path)
     if not path.is_file():
         raise DataError(f"survey file {path} does not exist")
     requested = _requested(dialect)
-    raw = _read_rows(path, requested, encoding, delimiter, sheet)
+    raw = _read_rows(path, requested, encoding, _delimiter(delimiter), sheet)
     if not raw.rows or not any(c for c in raw.rows[0]):
         raise DataError(f"{path.name} is empty: it has no header row")
+    if len(raw.rows[0]) < 2:
+        # a file that is no table at all (a text file, a system file): its content is not shown
+        how = "in its sheet" if raw.is_xlsx else f"with the separator {_delim_name(raw.delimiter)}"
+        raise DataError(f"{path.name}: its header row is a single column {how}, so it is no "
+                        "survey export (which has a participant column and item columns, "
+                        "separated by a comma, a semicolon or a tab); check the file")
     headers = _header_texts(raw.rows[0])
     while raw.is_xlsx and headers and headers[-1].strip() == "":
         headers.pop()  # a sheet's used range can extend past the last headed column
