@@ -44,6 +44,12 @@ AGENT_ACCELERATIONS = np.array([0.0, 0.2, -0.2])
 
 StartMode = Literal["edges", "corners", "human-axis"]
 
+COUNTDOWN = (0.2, *([0.8 / 9] * 9))
+"""The start countdown fitted to the real first logged states of both studies
+(``benchmarks/starts.py --fit``, ``benchmarks/results/starts.txt``): no key before the first
+decision in 20 % of the games, else the first key 1-9 decisions (0.2-1.8 s) before it, each
+length equally likely."""
+
 
 @dataclass(frozen=True)
 class GameConfig:
@@ -59,10 +65,18 @@ class GameConfig:
     """height of the EE above the robot base (m)"""
     start_offset: float = 0.08
     """distance of the start edges (or corners) from the goal on each axis (m)"""
-    start_mode: StartMode = "edges"
-    """``"edges"``: x on one of the two start edges, y uniform along it (as in the real runs);
-    ``"corners"``: one of the four corners (the original configuration); ``"human-axis"``: x at
-    the goal, y at one of the two ends (familiarisation games, human only)"""
+    start_mode: StartMode = "corners"
+    """``"corners"``: one of the four corners (the original code and the thesis; the real first
+    logged states lie 7.9-8.1 cm from the goal on the agent's axis, and at most 8.2 cm on the
+    human's, nearer where the human's key acted in the countdown); ``"edges"``: x on one of the
+    two start edges, y uniform along it (this simulator's earlier stand-in for the countdown);
+    ``"human-axis"``: x at the goal, y at one of the two ends (familiarisation games, human
+    only)"""
+    countdown: tuple[float, ...] = COUNTDOWN
+    """probabilities of 0, 1, 2, ... decisions (200 ms each) that the human plays before the
+    first logged decision of a game, the agent's axis at rest: the real participants pressed
+    their first key during the start beeps, so that the first logged state has often moved
+    from the start toward the goal line (:meth:`TeamGame.countdown`)"""
     goal_distance: float = 0.01
     """win when the distance to the goal is at most this (m)"""
     goal_velocity: float = 0.05
@@ -123,6 +137,12 @@ class GameConfig:
         else:
             sy = rng.uniform(-1.0, 1.0, size=n)
         return goal + self.start_offset * np.stack([sx, sy], axis=1)
+
+    def sample_countdown(self, rng: np.random.Generator) -> int:
+        """Decisions the human plays before a game's first logged one (:attr:`countdown`)."""
+        if len(self.countdown) == 1:
+            return 0
+        return int(rng.choice(len(self.countdown), p=np.asarray(self.countdown)))
 
 
 @dataclass
@@ -385,6 +405,21 @@ class TeamGame:
     def observe(self, slots: np.ndarray) -> np.ndarray:
         p, v = self.backend.state(slots)
         return np.concatenate([p, v], axis=1)
+
+    def countdown(self, slots: np.ndarray, human_acc: np.ndarray,
+                  human_switch: np.ndarray | None = None) -> None:
+        """One 0.2 s decision of the start countdown for ``slots``: the human's key acts (from
+        cycle ``human_switch``), the agent's axis stays at rest, and nothing counts: no step,
+        no reward, no win (the game starts with its first logged decision)."""
+        slots = np.asarray(slots)
+        if len(slots) == 0:
+            return
+        obs = self.observe(slots)
+        acc = np.stack([np.zeros(len(slots)), human_acc], axis=1)
+        human = np.zeros(len(slots), np.int64) if human_switch is None else human_switch
+        switch = np.stack([np.zeros(len(slots), np.int64), human], axis=1)
+        self.backend.track(slots, command_chunk(self.cfg, self.loop, obs[:, :2], acc, slots,
+                                                switch))
 
     def step(self, slots: np.ndarray, agent_action: np.ndarray, human_acc: np.ndarray,
              human_switch: np.ndarray | None = None) -> StepResult:

@@ -159,8 +159,7 @@ class Session:
         self.humans.set_block(all_slots, np.full(n, practice_block))
         played = np.zeros(n, np.int64)
         game_rows: list[list[np.ndarray]] = [[] for _ in range(n)]
-        starts = game.reset(all_slots, self.start_rngs)
-        self.humans.start_game(all_slots, game.observe(all_slots))
+        starts = self._start_games(game, all_slots)
         start_of = {int(slot): starts[i] for i, slot in enumerate(all_slots)}
         distance = np.zeros(n)
         first_in_phase = [sum(g["phase"] == phase for g in self.records.games[s]) for s in range(n)]
@@ -233,12 +232,24 @@ class Session:
             if len(again):
                 if phase == "train":
                     self.train_games[again] += 1
-                new = game.reset(again, self.start_rngs)
-                self.humans.start_game(again, game.observe(again))
+                new = self._start_games(game, again)
                 for i, slot in enumerate(again):
                     start_of[int(slot)] = new[i]
         if phase == "test":
             self.test_count += n_games
+
+    def _start_games(self, game: TeamGame, slots: np.ndarray) -> np.ndarray:
+        """New games in ``slots``: the start drawn and reached, the human's keys released, then
+        the countdown (:attr:`~simstudy.game.GameConfig.countdown`), in which the human plays
+        and the agent does not; returns the drawn starts."""
+        starts = game.reset(slots, self.start_rngs)
+        self.humans.start_game(slots, game.observe(slots))
+        todo = np.array([game.cfg.sample_countdown(self.start_rngs[s]) for s in slots], np.int64)
+        for d in range(int(todo.max(initial=0))):
+            active = slots[todo > d]
+            _, human_acc, switch = self.humans.act(active, game.observe(active), self.human_rngs)
+            game.countdown(active, human_acc, switch)
+        return starts
 
     def offline_request(self, kind: str, b: int) -> tuple[str, int, np.ndarray] | None:
         """What the offline part of stage ``(kind, b)`` asks of the agents: ``("pretrain",

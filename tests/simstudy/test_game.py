@@ -89,14 +89,43 @@ def test_win_reward_and_timeout():
     assert res.done[0] and not res.won[0] and res.step[0] == 150
 
 
-def test_starts_on_the_edges_of_the_agent_axis_and_corners():
-    cfg = GameConfig()
+def test_starts_at_the_corners_or_on_the_edges_of_the_agent_axis():
+    cfg = GameConfig(start_mode="edges")
     starts = cfg.sample_start(np.random.default_rng(1), 400)
     np.testing.assert_allclose(np.unique(np.round(starts[:, 0], 9)), [-0.345, -0.185])
     assert np.all(np.abs(starts[:, 1] - cfg.goal[1]) <= 0.08)
     assert len(np.unique(np.round(starts[:, 1], 6))) > 100
-    corners = GameConfig(start_mode="corners").sample_start(np.random.default_rng(1), 100)
+    corners = GameConfig().sample_start(np.random.default_rng(1), 100)  # the default
     assert len({tuple(c) for c in np.round(corners, 9)}) == 4
+
+
+def test_the_countdown_moves_only_the_human_axis_and_counts_no_step():
+    cfg = GameConfig()
+    game = TeamGame(2, KinematicBackend(2, cfg), cfg)
+    start = game.reset(np.arange(2), [np.random.default_rng(s) for s in (1, 2)])
+    toward = np.sign(cfg.goal[1] - start[:, 1]) * cfg.human_acceleration
+    for _ in range(3):  # 3 decisions with the key toward the goal line from the first cycle
+        game.countdown(np.arange(2), toward)
+    obs = game.observe(np.arange(2))
+    np.testing.assert_array_equal(obs[:, 0], start[:, 0])  # the agent's axis at rest
+    np.testing.assert_array_equal(obs[:, 2], 0.0)
+    # 75 cycles of 0.1 m/s^2 from rest: v = 75 * 0.008 * 0.1, y moved by sum_c c * 0.008^2 * 0.1
+    np.testing.assert_allclose(np.abs(obs[:, 3]), 0.06, rtol=1e-12)
+    np.testing.assert_allclose(np.abs(obs[:, 1] - start[:, 1]), 0.1 * 0.008 ** 2 * 75 * 76 / 2,
+                               rtol=1e-9)
+    np.testing.assert_array_equal(game.steps, 0)
+
+
+def test_the_countdown_follows_its_distribution():
+    cfg = GameConfig()
+    assert cfg.countdown[0] == pytest.approx(0.2) and sum(cfg.countdown) == pytest.approx(1.0)
+    draws = np.array([cfg.sample_countdown(np.random.default_rng([5, i])) for i in range(4000)])
+    assert set(np.unique(draws)) == set(range(10))
+    assert abs(np.mean(draws == 0) - 0.2) < 0.02  # 4000 draws: 3 standard errors is 0.019
+    none = GameConfig(countdown=(1.0,))
+    rng = np.random.default_rng(3)
+    state = rng.bit_generator.state
+    assert none.sample_countdown(rng) == 0 and rng.bit_generator.state == state
 
 
 def test_reset_loop_ends_within_half_a_millimetre():
