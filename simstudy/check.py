@@ -135,10 +135,6 @@ DrawScheme = Literal["study", "pooled"]
 participants of that study; the default) or ``"pooled"`` (all studies' participants of a group
 together). See the module documentation."""
 
-_QUANTITIES = ("block_median", "median_difference", "mann_whitney_p")
-"""The rows of the check table: each group's block median per test block, and per later group
-the last-block difference of the medians and the Mann-Whitney p."""
-
 
 # --------------------------------------------------------------------------------------------
 # The studies' scores
@@ -608,6 +604,36 @@ def check_scores(simulated: Sequence[StudyScores], real: StudyScores, *,
         compared block), a study given twice or named like another.
     """
     _check_settings(draws, seed, level, scheme)
+    _distinct(simulated, real)
+    pairs = _pairs(simulated, real, groups)
+    k = _n_blocks(simulated, real, blocks)
+    _complete(real, [b for _, b in pairs], k, "real")
+    for s in simulated:
+        _complete(s, [a for a, _ in pairs], k, "simulated")
+    pools = [[s.scores[a][:, :k] for s in simulated] for a, _ in pairs]
+    real_scores = [real.scores[b][:, :k] for _, b in pairs]
+    picked, drawn = _draw(pools, [len(x) for x in real_scores], int(draws), int(seed), scheme)
+    medians = np.stack([np.median(x, axis=1) for x in picked], axis=1)  # draws, groups, blocks
+    mw = _MannWhitneyP()
+    p_values = np.array([[mw(picked[0][d, :, -1], picked[j][d, :, -1])
+                          for j in range(1, len(pairs))] for d in range(int(draws))]
+                        ).reshape(int(draws), len(pairs) - 1)
+    real_mw = _MannWhitneyP()
+    real_p = [real_mw(real_scores[0][:, -1], x[:, -1]) for x in real_scores[1:]]
+    labels = real.block_labels[:k]
+    table = _table(pairs, labels, pools, real_scores, medians, p_values, real_p, level)
+    summary, sentences = _summary(table, level)
+    return CheckResult(table=table, samples=_samples(simulated, drawn, medians, p_values, pairs),
+                       summary=summary, sentences=sentences, groups=pairs,
+                       block_labels=tuple(labels), real=real, simulated=tuple(simulated),
+                       notes=_notes(simulated, real, pairs, [len(x) for x in real_scores], k,
+                                    scheme, mw, real_mw),
+                       draws=int(draws), seed=int(seed), level=float(level), scheme=scheme)
+
+
+def _distinct(simulated: Sequence[StudyScores], real: StudyScores) -> None:
+    """Refuse no simulated study, one given twice or named like another, the real study among
+    them, and simulated studies of different presets."""
     if not simulated:
         raise SimStudyError("give at least one simulated study")
     names = [s.name for s in simulated]
@@ -620,84 +646,79 @@ def check_scores(simulated: Sequence[StudyScores], real: StudyScores, *,
         raise SimStudyError("a simulated study is given twice; each may enter the check once")
     if real.path.resolve() in paths:
         raise SimStudyError(f"the real study {real.path} is also given as a simulated study")
-    presets = {s.simulation.get("preset") for s in simulated} - {None}
+    presets = sorted({str(s.simulation["preset"]) for s in simulated
+                      if "preset" in s.simulation})
     if len(presets) > 1:
-        a, b = sorted(str(p) for p in presets)[:2]
-        sa = next(s for s in simulated if s.simulation.get("preset") == a)
-        sb = next(s for s in simulated if s.simulation.get("preset") == b)
-        raise SimStudyError(f"the simulated studies are of different presets ({sa.name}: {a}, "
-                            f"{sb.name}: {b}); check the studies of one preset")
-    pairs = _pairs(simulated, real, groups)
-    k = _n_blocks(simulated, real, blocks)
-    sim_groups = [a for a, _ in pairs]
-    real_groups = [b for _, b in pairs]
-    _complete(real, real_groups, k, "real")
-    for s in simulated:
-        _complete(s, sim_groups, k, "simulated")
+        first = {p: next(s.name for s in simulated if s.simulation.get("preset") == p)
+                 for p in presets[:2]}
+        raise SimStudyError("the simulated studies are of different presets ("
+                            + ", ".join(f"{n}: {p}" for p, n in first.items())
+                            + "); check the studies of one preset")
 
-    n_real = [len(real.participants[g]) for g in real_groups]
-    pools = [[s.scores[g][:, :k] for s in simulated] for g in sim_groups]
-    pooled = [np.concatenate(p) for p in pools]
-    m, n_groups, last = len(simulated), len(pairs), k - 1
+
+def _draw(pools: Sequence[Sequence[np.ndarray]], n_real: Sequence[int], draws: int, seed: int,
+          scheme: DrawScheme) -> tuple[list[np.ndarray], np.ndarray]:
+    """The draws: per group a (draws, n_real, blocks) array of the drawn participants' block
+    mean scores, and the simulated study of every draw (-1 with the pooled scheme).
+
+    ``pools[j][i]`` holds the scores of group j's participants in simulated study i. The
+    random stream is ``numpy.random.default_rng(seed)``; per draw, with the study scheme,
+    ``integers(studies)`` picks the study, then per group in order ``choice(size, n_real,
+    replace=size < n_real)`` its participants.
+    """
     rng = np.random.default_rng(seed)
+    pooled = [np.concatenate(p) for p in pools]
+    k = pooled[0].shape[1]
     picked = [np.empty((draws, n, k)) for n in n_real]
     drawn = np.full(draws, -1)
     for d in range(draws):
         if scheme == "study":
-            drawn[d] = int(rng.integers(m))
+            drawn[d] = int(rng.integers(len(pools[0])))
             sources = [p[drawn[d]] for p in pools]
         else:
             sources = pooled
         for j, (source, n) in enumerate(zip(sources, n_real, strict=True)):
             picked[j][d] = source[rng.choice(len(source), size=n, replace=len(source) < n)]
-    medians = np.stack([np.median(x, axis=1) for x in picked], axis=1)  # draws, groups, blocks
-    mw = _MannWhitneyP()
-    p_values = np.array([[mw(picked[0][d, :, last], picked[j][d, :, last])
-                          for j in range(1, n_groups)] for d in range(draws)]
-                        ).reshape(draws, n_groups - 1)
+    return picked, drawn
 
-    real_scores = [real.scores[g][:, :k] for g in real_groups]
+
+def _table(pairs: Sequence[tuple[str, str]], labels: Sequence[str],
+           pools: Sequence[Sequence[np.ndarray]], real_scores: Sequence[np.ndarray],
+           medians: np.ndarray, p_values: np.ndarray, real_p: Sequence[float],
+           level: float) -> pd.DataFrame:
+    """The check table (see :attr:`CheckResult.table`)."""
+    k = len(labels)
+    studies = len(pools[0])
+    n_real = [len(x) for x in real_scores]
+    participants = [int(sum(len(x) for x in p)) for p in pools]
     real_medians = np.array([np.median(x, axis=0) for x in real_scores])
-    real_mw = _MannWhitneyP()
-    labels = real.block_labels[:k]
     rows: list[dict[str, Any]] = []
     for j, (a, b) in enumerate(pairs):
-        participants = int(sum(len(p) for p in pools[j]))
         for blk in range(k):
             rows.append({"quantity": "block_median", "group": b, "simulated_group": a,
                          "block": blk + 1, "block_label": labels[blk], "n_real": n_real[j],
                          **_row(medians[:, j, blk], float(real_medians[j, blk]), level),
-                         "studies": m, "participants": participants})
-    (a0, b0) = pairs[0]
-    for j in range(1, n_groups):
+                         "studies": studies, "participants": participants[j]})
+    a0, b0 = pairs[0]
+    for j in range(1, len(pairs)):
         a, b = pairs[j]
-        participants = int(sum(len(p) for p in pools[0]) + sum(len(p) for p in pools[j]))
-        common = {"block": k, "block_label": labels[last], "n_real": n_real[0] + n_real[j]}
-        diff = medians[:, j, last] - medians[:, 0, last]
+        common = {"block": k, "block_label": labels[-1], "n_real": n_real[0] + n_real[j]}
+        used = {"studies": studies, "participants": participants[0] + participants[j]}
+        diff = medians[:, j, -1] - medians[:, 0, -1]
         rows.append({"quantity": "median_difference", "group": f"{b} - {b0}",
                      "simulated_group": f"{a} - {a0}", **common,
-                     **_row(diff, float(real_medians[j, last] - real_medians[0, last]), level),
-                     "studies": m, "participants": participants})
+                     **_row(diff, float(real_medians[j, -1] - real_medians[0, -1]), level),
+                     **used})
         rows.append({"quantity": "mann_whitney_p", "group": f"{b0} vs {b}",
                      "simulated_group": f"{a0} vs {a}", **common,
-                     **_row(p_values[:, j - 1], real_mw(real_scores[0][:, last],
-                                                        real_scores[j][:, last]), level),
-                     "studies": m, "participants": participants})
+                     **_row(p_values[:, j - 1], real_p[j - 1], level), **used})
     table = pd.DataFrame(rows)
     table["inside"] = table["inside"].astype("boolean")
-    summary, sentences = _summary(table, level)
-
-    samples = _samples(simulated, drawn, medians, p_values, pairs, labels)
-    notes = _notes(simulated, real, pairs, n_real, k, scheme, mw, real_mw)
-    return CheckResult(table=table, samples=samples, summary=summary, sentences=sentences,
-                       groups=pairs, block_labels=tuple(labels), real=real,
-                       simulated=tuple(simulated), notes=notes, draws=int(draws),
-                       seed=int(seed), level=float(level), scheme=scheme)
+    return table
 
 
 def _samples(simulated: Sequence[StudyScores], drawn: np.ndarray, medians: np.ndarray,
-             p_values: np.ndarray, pairs: Sequence[tuple[str, str]],
-             labels: Sequence[str]) -> pd.DataFrame:
+             p_values: np.ndarray, pairs: Sequence[tuple[str, str]]) -> pd.DataFrame:
     """The draws as a long table (``draw, study, quantity, group, block, value``)."""
     draws, n_groups, k = medians.shape
     names = np.array([s.name for s in simulated] + [""], dtype=object)
@@ -714,10 +735,8 @@ def _samples(simulated: Sequence[StudyScores], drawn: np.ndarray, medians: np.nd
                                     "block": k, "value": medians[:, j, -1] - medians[:, 0, -1]}))
         frames.append(pd.DataFrame({"quantity": "mann_whitney_p", "group": f"{b0} vs {b}",
                                     "block": k, "value": p_values[:, j - 1]}))
-    out = []
-    for f in frames:
-        out.append(f.assign(draw=np.arange(1, draws + 1), study=study))
-    table = pd.concat(out, ignore_index=True)
+    table = pd.concat([f.assign(draw=np.arange(1, draws + 1), study=study) for f in frames],
+                      ignore_index=True)
     return table[["draw", "study", "quantity", "group", "block", "value"]]
 
 

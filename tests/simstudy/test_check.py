@@ -283,8 +283,8 @@ def test_simulated_studies_of_other_designs_or_presets_are_refused():
                simulation={"preset": "thesis-main", "seed": 1, "backend": "kinematic"})
     b = scores("pb", {"A": [[1, 2, 3]], "B": [[1, 2, 3]]},
                simulation={"preset": "thesis-followup", "seed": 1, "backend": "kinematic"})
-    with pytest.raises(SimStudyError, match=r"different presets \(pa: thesis-followup|"
-                       r"different presets \(pb: thesis-followup"):
+    with pytest.raises(SimStudyError, match=r"different presets \(pb: thesis-followup, pa: "
+                       r"thesis-main\); check the studies of one preset"):
         check_scores([a, b], real)
     twin = scores("pc", {"A": [[1, 2, 3]], "B": [[1, 2, 3]]}, simulation=a.simulation)
     notes = check_scores([a, twin], real, draws=10).notes
