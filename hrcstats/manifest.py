@@ -46,6 +46,7 @@ from pathlib import Path
 from types import MappingProxyType
 from typing import Any, Literal, cast
 
+from hrcstats.columns import BLOCK_COLUMNS, GAME_COLUMNS, STEP_COLUMNS
 from hrcstats.errors import StudyError
 from hrcstats.measures import DistanceNormalization
 from hrcstats.resources import read_toml
@@ -94,6 +95,11 @@ _LIMITS: dict[str, tuple[float, float, str]] = {
 }
 """Accepted ranges of the numeric ``[design]`` keys (the lower bound of a float is exclusive)."""
 _MAX_STEPS_LIMIT = 100_000
+_ID = re.compile(r"(?!\.)[\w.-]{1,64}")
+"""A participant or reference id: a safe file name (letters of any script, digits, ``_``,
+``-`` and ``.``, not first; at most 64 characters), since ids name files and folders."""
+_FIXED_COLUMNS = frozenset(GAME_COLUMNS) | frozenset(STEP_COLUMNS) | frozenset(BLOCK_COLUMNS)
+"""Column names of the tidy tables; ``between`` may not be one of them (but ``group``)."""
 _MAX_COORDINATE_M = 10.0
 """Largest accepted absolute coordinate of the goal and the workspace (m): a robot's reach is a
 metre or two; a larger value is a unit mistake (millimetres)."""
@@ -173,7 +179,8 @@ class Team:
     Attributes
     ----------
     id
-        The participant code, unique in the study.
+        The participant code, unique in the study: a safe file name (letters of any script,
+        digits, ``_``, ``-`` and ``.``, not first; at most 64 characters).
     path
         The team's run folder (source kind ``ros1-csv``, key ``run``) or log file (``mcap``,
         key ``log``), relative to the study folder or absolute.
@@ -446,6 +453,9 @@ def _parse_design(raw: Any, problems: list[str], notes: list[str]) -> Design:
                         'groups = ["NoTL", "TL"]')
     else:
         kwargs["groups"] = _as_str_tuple(raw["groups"], "[design] groups", problems)
+        if isinstance(raw["groups"], list) and not raw["groups"]:
+            problems.append('study.toml [design] groups = [] lists no group; list the groups, '
+                            'e.g. groups = ["NoTL", "TL"]')
         if len(set(kwargs["groups"])) != len(kwargs["groups"]):
             problems.append(f"[design] groups lists a group twice: {list(kwargs['groups'])}")
     if "test_block_labels" in raw:
@@ -453,10 +463,17 @@ def _parse_design(raw: Any, problems: list[str], notes: list[str]) -> Design:
             raw["test_block_labels"], "[design] test_block_labels", problems
         )
     if "between" in raw:
-        if isinstance(raw["between"], str) and raw["between"].isidentifier():
-            kwargs["between"] = raw["between"]
+        between = raw["between"]
+        if not (isinstance(between, str) and between.isidentifier()):
+            problems.append(f"[design] between must be a column name, got {between!r}")
+        elif between != "group" and between in _FIXED_COLUMNS:
+            problems.append(
+                f"[design] between = {between!r} is a column hrcstats's tables already have "
+                "(participant, phase, block, game, score ...); name the factor of the groups "
+                "otherwise, e.g. between = \"group\" or \"condition\""
+            )
         else:
-            problems.append(f"[design] between must be a column name, got {raw['between']!r}")
+            kwargs["between"] = between
     if "games_per_block" in raw:
         value = raw["games_per_block"]
         low, high, unit = _LIMITS["games_per_block"]
@@ -516,6 +533,13 @@ def _parse_teams(raw: Any, table: str, design: Design, kind: SourceKind, problem
             problems.append(f"{where} has no 'id'; give every team a unique code")
             continue
         pid = str(pid)
+        if not _ID.fullmatch(pid):
+            problems.append(
+                f"study.toml [[{table}]] entry {i}: id {pid!r} is not a safe file name; an id "
+                "may hold letters, digits, '_', '-' and '.' (not first), at most 64 "
+                "characters, no '/', '\\', '$' or spaces"
+            )
+            continue
         where = f"study.toml [[{table}]] {pid!r}"
         group = ""
         if table == "participants":

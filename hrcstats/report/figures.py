@@ -39,9 +39,12 @@ STYLE: dict[RcKeyType, Any] = {
     "axes.spines.top": False,
     "axes.spines.right": False,
     "figure.dpi": 100,
+    "text.parse_math": False,
 }
 """The matplotlib settings of every report figure (a fixed hash salt and fonts drawn as paths
-make the SVG bytes the same on every machine)."""
+make the SVG bytes the same on every machine). Text is never parsed as mathtext: the figures
+show ids, group names and titles of the study, and a ``$`` in one of them (``$x^$``) would
+otherwise stop the whole report."""
 
 PNG_DPI = 110
 """Resolution of the PNG files."""

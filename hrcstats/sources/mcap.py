@@ -9,8 +9,9 @@ anything else by ``mcap-ros2-support``; fields a message has beyond the ones rea
 ignored. Games of phases other than ``test`` and ``train`` (for example familiarisation) are
 counted in the notes and left out.
 
-Integrity: the file is read front to back and every chunk's CRC is checked, so a flipped bit is
-an error, never a shifted position; every game must obey the game's rules
+Integrity: the file is read front to back and every chunk's CRC is checked, and so is the
+summary section's (the footer's ``summary_crc``), so a flipped bit is an error, never a shifted
+position; every game must obey the game's rules
 (:mod:`hrcstats.sources.rules`) and its ``outcome`` field must agree with its reward. Every
 problem is one :class:`~hrcstats.errors.DataError` naming the file and the topic.
 """
@@ -19,6 +20,7 @@ from __future__ import annotations
 
 import os
 import struct
+import zlib
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -129,6 +131,45 @@ def _chunk_topics(path: Path, errors: tuple[type[BaseException], ...]) -> list[l
             for index in sorted(summary.chunk_indexes, key=lambda i: i.chunk_start_offset)]
 
 
+_MAGIC = b"\x89MCAP0\r\n"
+_FOOTER = struct.Struct("<BQQQI")
+"""The footer record: opcode 0x02, its length (20), summary_start, summary_offset_start and
+summary_crc (MCAP specification, "Footer")."""
+
+
+def _check_summary_crc(path: Path) -> None:
+    """Check the summary section against the footer's ``summary_crc`` (the mcap package checks
+    the chunks' and the data section's CRCs, not this one).
+
+    Raises
+    ------
+    DataError
+        The CRC does not match, or the footer points outside the file.
+    """
+    with path.open("rb") as f:
+        size = f.seek(0, os.SEEK_END)
+        if size < 2 * len(_MAGIC) + _FOOTER.size:
+            return  # too short to hold a footer: the reader says what is wrong
+        f.seek(size - len(_MAGIC) - _FOOTER.size)
+        opcode, length, start, _, expected = _FOOTER.unpack(f.read(_FOOTER.size))
+        if opcode != 0x02 or length != _FOOTER.size - 9 or start == 0 or expected == 0:
+            return  # no footer, no summary, or written without a CRC
+        end = size - len(_MAGIC) - 4  # through summary_offset_start
+        if not len(_MAGIC) <= start < end:
+            raise DataError(f"{path}: the footer points the summary section to byte {start}, "
+                            f"outside the file ({size} bytes); the file is damaged")
+        f.seek(start)
+        crc, left = 0, end - start
+        while left:
+            block = f.read(min(left, 1 << 20))
+            crc = zlib.crc32(block, crc)
+            left -= len(block)
+    if crc != expected:
+        raise DataError(f"{path}: the summary section is damaged (its CRC is {crc:#010x}, the "
+                        f"footer says {expected:#010x}); the file was altered after it was "
+                        "written (copy it again from the recording)")
+
+
 def _message_decoder(schema: Any, channel: Any, factory: Any) -> Callable[[bytes], dict]:
     if schema.encoding == "ros2msg":
         flat = _flat_fields(schema.data.decode("utf-8"))
@@ -187,6 +228,7 @@ def _decode(path: Path) -> tuple[list[tuple], list[tuple], list[str]]:
             rows[channel.topic].append(tuple(msg[k] for k in fields))
 
     try:
+        _check_summary_crc(path)
         with path.open("rb") as f:
             for record in StreamReader(f, emit_chunks=True, validate_crcs=True).records:
                 if not isinstance(record, Chunk):

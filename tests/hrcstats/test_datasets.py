@@ -9,6 +9,7 @@ import pytest
 
 from hrcstats import load_study
 from hrcstats.datasets import make_example_study
+from hrcstats.outputs import OutputError
 
 
 def _same_tree(a, b) -> bool:
@@ -39,10 +40,19 @@ def test_example_study_loads_with_the_thesis_protocol(tmp_path):
 
 def test_rewrite_replaces_folder(tmp_path):
     out = make_example_study(tmp_path / "ex", games_per_block=1, training_sessions=1)
-    (out / "stale.txt").write_text("old")
+    (out / "study.toml").write_text("edited")
     make_example_study(out, games_per_block=1, training_sessions=1)
-    assert not (out / "stale.txt").exists()
+    assert (out / "study.toml").read_text().startswith('format = "hrcstats-study/1"')
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
+
+
+def test_rewrite_keeps_what_it_did_not_write(tmp_path):
+    """Issue 22: a file added to the folder stops the rewrite (it was deleted before)."""
+    out = make_example_study(tmp_path / "ex", games_per_block=1, training_sessions=1)
+    (out / "notes.txt").write_text("mine")
+    with pytest.raises(OutputError, match=r"did not write \(notes.txt\)"):
+        make_example_study(out, games_per_block=1, training_sessions=1)
+    assert (out / "notes.txt").read_text() == "mine"
 
 
 def test_example_study_questionnaires_score_cleanly(tmp_path):

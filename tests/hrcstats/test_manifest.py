@@ -53,7 +53,8 @@ ODD = ['say "hi"', "back\\slash", "C:\\Users\\me\\My Study\\run 1", "Κωδικ�
 
 @pytest.mark.parametrize("text", ODD)
 def test_odd_strings_survive_the_round_trip(text):
-    m = _manifest(title=text, participants=(Team(text, text, "NoTL", label=text),),
+    # ids are safe file names (issue 22); every other string may be anything
+    m = _manifest(title=text, participants=(Team("P01", text, "NoTL", label=text),),
                   surveys=(Survey(text, {text: text, "columns": {text: text}}),))
     again = Manifest.parse(m.to_toml())
     assert again == m
