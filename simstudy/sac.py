@@ -196,62 +196,65 @@ def _linear(x: torch.Tensor, layer: tuple[torch.Tensor, torch.Tensor]) -> torch.
     return torch.baddbmm(b[:, : w.shape[1]], w, x)
 
 
-def _augmented(layer: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
-    """A layer's weights with its bias as a last column, ``[N, out, in + 1]``."""
-    w, b = layer
-    return torch.cat([w.detach(), b.detach()[:, : w.shape[1]]], 2)
+_Layer = tuple[torch.Tensor, torch.Tensor]
+"""a batched layer: weights ``[M, out, in]`` and bias ``[M, out, 1]``"""
 
 
-def _tanh(z: torch.Tensor, out: torch.Tensor) -> None:
-    torch.tanh(z, out=out)
+def _hidden(x: torch.Tensor, layer: _Layer, act: str,
+            out: torch.Tensor | None = None) -> torch.Tensor:
+    """One hidden layer ``act(W x + b)`` of a batched MLP on ``x: [M, in, B]``, ``[M, out, B]``
+    (into ``out`` if given).
 
-
-def _relu(z: torch.Tensor, out: torch.Tensor) -> None:
-    torch.clamp_min(z, 0.0, out=out)
-
-
-def _tanh_backward(g: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
-    return torch.ops.aten.tanh_backward(g, h)
-
-
-def _relu_backward(g: torch.Tensor, h: torch.Tensor) -> torch.Tensor:
-    return torch.ops.aten.threshold_backward(g, h, 0.0)
-
-
-_ACTIVATIONS = {"tanh": (_tanh, _tanh_backward), "relu": (_relu, _relu_backward)}
-"""each activation's forward (into ``out``) and its backward from the activation's output"""
-
-
-def _forward(weights: list[torch.Tensor], x: torch.Tensor,
-             act: str) -> tuple[list[torch.Tensor], torch.Tensor]:
-    """An MLP of augmented layers (:func:`_augmented`) on ``x: [M, in + 1, B]`` (last row
-    ones); returns every layer's input, each with its row of ones, and the output."""
-    fwd = _ACTIVATIONS[act][0]
-    xs = [x]
-    for w in weights[:-1]:
-        z = torch.bmm(w, xs[-1])
-        h = z.new_empty(z.shape[0], z.shape[1] + 1, z.shape[2])
-        h[:, -1] = 1.0
-        fwd(z, h[:, :-1])
-        xs.append(h)
-    return xs, torch.bmm(weights[-1], xs[-1])
-
-
-def _backward(weights: list[torch.Tensor], xs: list[torch.Tensor], g: torch.Tensor,
-              act: str) -> list[torch.Tensor]:
-    """Gradients of every layer of :func:`_forward` from the gradient ``g`` of its output, in
-    the order of :meth:`_Stack.parameters` (weight ``[M, out, in]``, bias ``[M, out, 1]``).
-
-    The weight gradient is taken against the inputs without their row of ones, and the bias
-    gradient as a sum: a 32 x 33 GEMM output is a quarter slower than 32 x 32.
+    tanh is computed as ``2 sigmoid(2 z) - 1``, with ``2 z`` exact from the GEMM's ``alpha``
+    and ``beta`` (a power of two): torch's tanh kernel cost 3-10 ns per element on the AMD
+    EPYC machine (57 % of an update), the sigmoid about 1 ns. It differs from ``torch.tanh``
+    by at most 1.8e-7 in float32 (3e-16 in float64), an absolute error: near 0 the sigmoid's
+    rounding at 0.5 dominates. Every agent's element goes through the same element-wise
+    kernels whatever the batch, so batched and one-by-one training stay the same bits.
     """
-    bwd = _ACTIVATIONS[act][1]
+    w, b = layer
+    if act == "tanh":
+        h = torch.baddbmm(b, w, x, beta=2.0, alpha=2.0, out=out)
+        torch.sigmoid(h, out=h)
+        return h.mul_(2.0).sub_(1.0)
+    return torch.baddbmm(b, w, x, out=out).clamp_min_(0.0)
+
+
+def _hidden_backward(g: torch.Tensor, h: torch.Tensor, act: str) -> torch.Tensor:
+    """The gradient at a hidden layer's pre-activation from the gradient ``g`` at its output
+    ``h``, in place of ``g`` (tanh: ``g (1 - h^2)``; relu: ``g`` where ``h > 0``)."""
+    if act == "tanh":
+        return torch.ops.aten.tanh_backward.grad_input(g, h, grad_input=g)
+    return torch.ops.aten.threshold_backward.grad_input(g, h, 0.0, grad_input=g)
+
+
+def _forward(layers: list[_Layer], x: torch.Tensor, act: str,
+             out: list[torch.Tensor] | None = None) -> tuple[list[torch.Tensor], torch.Tensor]:
+    """A batched MLP on ``x: [M, in, B]`` (:func:`_hidden` layers, a linear output layer),
+    into the buffers ``out`` (one per layer) if given; returns every layer's input and the
+    output."""
+    buffers = out if out is not None else [None] * len(layers)
+    xs = [x]
+    for layer, buffer in zip(layers[:-1], buffers, strict=False):
+        xs.append(_hidden(xs[-1], layer, act, buffer))
+    w, b = layers[-1]
+    return xs, torch.baddbmm(b, w, xs[-1], out=buffers[-1])
+
+
+def _backward(layers: list[_Layer], xs: list[torch.Tensor], g: torch.Tensor, act: str,
+              scratch: tuple[torch.Tensor, torch.Tensor] | None = None) -> list[torch.Tensor]:
+    """Gradients of every layer of :func:`_forward` from the gradient ``g`` of its output:
+    weight ``[M, out, in]``, bias ``[M, out, 1]`` of each layer in turn. No gradient is
+    taken at the input (the states). The gradients at the hidden layers go into the two
+    ``[M, hidden, B]`` buffers ``scratch`` in turn, if given."""
     grads: list[torch.Tensor] = []
-    for layer in reversed(range(len(weights))):
-        x = xs[layer][:, :-1]
+    for k in reversed(range(len(layers))):
+        x = xs[k]
         grads[:0] = [torch.bmm(g, x.transpose(1, 2)), g.sum(-1, keepdim=True)]
-        if layer:
-            g = bwd(torch.bmm(weights[layer][:, :, :-1].transpose(1, 2), g), x)
+        if k:
+            buffer = None if scratch is None else scratch[k % 2]
+            g = _hidden_backward(torch.bmm(layers[k][0].transpose(1, 2), g, out=buffer), x,
+                                 act)
     return grads
 
 
@@ -281,11 +284,6 @@ def _twins(t: torch.Tensor, lo: int, hi: int, n: int) -> torch.Tensor:
     return torch.cat([t[lo:hi], t[n + lo : n + hi]])
 
 
-def _twin_sum(x: torch.Tensor, n: int) -> torch.Tensor:
-    """Per-agent sum of a twin-stacked ``[2N, ...]`` quantity."""
-    return x[:n] + x[n:]
-
-
 @dataclass(frozen=True)
 class _Session:
     """The data of one offline session of :meth:`DiscreteSAC.train` (or of a shard of it)."""
@@ -302,6 +300,82 @@ class _Session:
     """each agent's demonstration share"""
     updates: int
     chunk: int
+
+
+@dataclass(frozen=True)
+class _Workspace:
+    """The tensors one agent group's update reuses from update to update: the stacked inputs
+    and layers of its forward passes, and the copies that fill them (one
+    ``torch._foreach_copy_`` per update instead of a ``torch.cat`` per tensor)."""
+
+    actor: list[_Layer]
+    """the group's actor layers (views of the parameters)"""
+    actor_in: torch.Tensor
+    """``[n, d, 2B]``: the states s, then s'"""
+    critic: list[_Layer]
+    """the stacked critic pass of ``(2 + 2k) n`` rows: the twin critics, then ``k`` times the
+    target twins (on s', and the n-step end state); a dueling head is one layer of A + 1
+    outputs (the advantages, then the value)"""
+    critic_in: torch.Tensor
+    """``[(2 + 2k) n, d, B]``: s for the critics, s' (and s_n) for the target twins"""
+    destinations: list[torch.Tensor]
+    """what the update's copy fills: the critics' rows of :attr:`critic`, the targets' rows,
+    then :attr:`actor_in` (s, s') and :attr:`critic_in` (s, s, s', s' (, s_n, s_n))"""
+    sources: list[torch.Tensor]
+    """the weights copied into the first ``len(sources)`` destinations (views of the
+    parameters); the states follow from each batch"""
+    critic_copies: int
+    """the first destinations and sources that are the critics' (not the targets')"""
+    actor_out: list[torch.Tensor]
+    """the outputs of the actor's layers on ``[s | s']``"""
+    critic_out: list[torch.Tensor]
+    """the outputs of the layers of the stacked critic pass"""
+    q: torch.Tensor
+    """``[(2 + 2k) n, A, B]``: Q of the stacked critic pass (its output with dueling heads)"""
+    scratch: dict[str, tuple[torch.Tensor, torch.Tensor]]
+    """the backward passes' gradients at the hidden layers (``"critic"``: ``[2n, h, B]``,
+    ``"actor"``: ``[n, h, B]``)"""
+
+    @classmethod
+    def of(cls, model: DiscreteSAC, lo: int, hi: int, k: int, bs: int) -> _Workspace:
+        n, cfg = hi - lo, model.cfg
+        h, d, a = cfg.hidden, cfg.obs_dim, cfg.n_actions
+        rows = (2 + 2 * k) * n
+
+        def new(*shape: int) -> torch.Tensor:
+            return torch.empty(shape, dtype=model.dtype, device=model.device)
+
+        outs = [(h, d), (h, h), (a + int(cfg.dueling), h)]
+        critic = [(new(rows, o, i), new(rows, o, 1)) for o, i in outs]
+        # (stacked layer, its output rows) of every parameter layer of a critic
+        places = [(0, slice(None)), (1, slice(None)), (2, slice(0, a)), (2, slice(a, a + 1))]
+        # (first row in a block of the stack, first parameter row, rows) of critic 1 and
+        # critic 2 of the group: one piece when the group is every agent
+        twins = ([(0, 0, 2 * n)] if (lo, hi) == (0, model.n) else
+                 [(0, lo, n), (n, model.n + lo, n)])
+        dst: list[torch.Tensor] = []
+        src: list[torch.Tensor] = []
+        for block, net in enumerate([model.critic] + [model.target] * k):
+            for first, start, count in twins:
+                to_rows = slice(2 * n * block + first, 2 * n * block + first + count)
+                from_rows = slice(start, start + count)
+                for (layer, out_rows), (w, b) in zip(places[: len(net.layers)], net.layers,
+                                                     strict=True):
+                    stacked_w, stacked_b = critic[layer]
+                    dst += [stacked_w[to_rows, out_rows], stacked_b[to_rows, out_rows]]
+                    src += [w.detach()[from_rows], b.detach()[from_rows, : w.shape[1]]]
+            if block == 0:
+                critic_copies = len(dst)
+        actor_in = new(n, d, 2 * bs)
+        critic_in = new(rows, d, bs)
+        dst += [actor_in[:, :, :bs], actor_in[:, :, bs:]]
+        dst += [critic_in[j * n : (j + 1) * n] for j in range(2 + 2 * k)]
+        return cls([(w.detach()[lo:hi], b.detach()[lo:hi, : w.shape[1]])
+                    for w, b in model.actor.layers], actor_in, critic, critic_in, dst, src,
+                   critic_copies, [new(n, h, 2 * bs), new(n, h, 2 * bs), new(n, a, 2 * bs)],
+                   [new(rows, h, bs), new(rows, h, bs), new(rows, outs[-1][0], bs)],
+                   new(rows, a, bs), {"critic": (new(2 * n, h, bs), new(2 * n, h, bs)),
+                                      "actor": (new(n, h, bs), new(n, h, bs))})
 
 
 class DiscreteSAC:
@@ -374,6 +448,13 @@ class DiscreteSAC:
         """the agent groups ``(lo, hi)``, each computed as one batched model"""
         h, o, a = config.hidden, config.obs_dim, config.n_actions
         self.act_fn = torch.relu if config.activation == "relu" else torch.tanh
+        a = config.n_actions
+        eye = torch.eye(a, dtype=self.dtype, device=self.device)
+        # the update's lookup table by action: its one-hot and, with dueling heads, the
+        # derivative of the head's outputs (advantages, then value) by Q(s, a)
+        self._action_codes = torch.cat([eye, eye - 1.0 / a, eye.new_ones(1, a)]
+                                       if config.dueling else [eye])
+        self._workspaces: dict[tuple[int, int, int, int], _Workspace] = {}
         # actor: o-h-h-a; critics: shared o-h-h, advantage head h-a, value head h-1 (dueling)
         self.actor = _Stack([(o, h), (h, h), (h, a)], rngs, self.dtype, self.device)
         critic_sizes = [(o, h), (h, h), (h, a)] + ([(h, 1)] if config.dueling else [])
@@ -527,6 +608,8 @@ class DiscreteSAC:
             weight[i, : drawn[i]] = 1.0 / float(drawn[i])
         sums = torch.zeros(4, n, dtype=torch.float64, device=self.device)
         logged = min(updates, 100)  # the session's statistics: means over its last 100 updates
+        picked = rows.new_empty(n * bs, width)  # each update's rows, then as [N, width, B]
+        batch = rows.new_empty(n, width, bs)
         done_updates = 0
         while done_updates < updates:
             k = min(chunk, updates - done_updates)
@@ -539,9 +622,9 @@ class DiscreteSAC:
                         0, int(demo_sizes[i]), size=(k, n_demo[i]))
             flat_idx = torch.from_numpy((idx + first_row).reshape(k, n * bs)).to(self.device)
             for j in range(k):
-                b = rows.index_select(0, flat_idx[j]).view(n, bs, width)
-                b = b.transpose(1, 2).contiguous()  # [N, width, B]
-                stats = self._update(b, weight)
+                torch.index_select(rows, 0, flat_idx[j], out=picked)
+                batch.copy_(picked.view(n, bs, width).transpose(1, 2))
+                stats = self._update(batch, weight)
                 if done_updates + j >= updates - logged:
                     sums += stats
             done_updates += k
@@ -564,7 +647,7 @@ class DiscreteSAC:
         critic loss, actor loss, alpha and entropy ``[4, N]``.
 
         The gradients are written out by hand (:func:`_backward`), which lets one forward pass
-        serve every use: the actor runs once over the columns ``[s | s' (| s_n)]``, and the twin
+        serve every use: the actor runs once over the columns ``[s | s']``, and the twin
         critics on s and the target twins on s' (and the n-step end state) run as one stacked
         network of ``(2 + 2k) N`` rows; the backward passes then cover only the rows and
         columns that carry a gradient (critics on s, actor on s). The agents' groups
@@ -593,10 +676,10 @@ class DiscreteSAC:
                      weight: torch.Tensor) -> dict[str, Any]:
         """Forward passes and the critic gradients of agents ``lo .. hi - 1`` (written into
         the critics' ``.grad``); returns what the actor's part needs."""
-        cfg, n = self.cfg, hi - lo
-        d = cfg.obs_dim
+        cfg, n, act = self.cfg, hi - lo, self.cfg.activation
+        d, a = cfg.obs_dim, cfg.n_actions
         bs = b.shape[2]
-        obs, action, reward = b[:, :d], b[:, d].long(), b[:, d + 1]
+        obs, reward = b[:, :d], b[:, d + 1]
         next_obs, done, is_demo = b[:, d + 2 : 2 * d + 2], b[:, 2 * d + 2], b[:, 2 * d + 3]
         use_margin, use_nstep, use_l2 = self.losses.active
         alpha = self.log_alpha.detach()[lo:hi].exp()[:, None, None]  # [n, 1, 1]
@@ -606,74 +689,77 @@ class DiscreteSAC:
             ret, end_obs = b[:, c], b[:, c + 1 : c + 1 + d]
             end_done, discount = b[:, c + 1 + d], b[:, c + 2 + d]
             value_obs.append(end_obs)
-        k = len(value_obs)
-        # one actor pass over [s | s'], one critic pass over [critics on s; targets on s'
-        # (; targets on s_n)]. The actor's pass on s_n is a GEMM of its own: a float64 GEMM's
-        # columns can round differently with the matrix's width (seen on AMD EPYC), and the
-        # agents without n-step losses must compute what they compute alone
-        actor_w = [_augmented((w[lo:hi], b_[lo:hi])) for w, b_ in self.actor.layers]
-        actor_x, logits = _forward(actor_w, self._with_ones(torch.cat([obs, next_obs], 2)),
-                                   cfg.activation)
+        ws = self._workspace(lo, hi, len(value_obs), bs)
+        # the stacked weights and inputs, in one call: [s | s'] for the actor; [s; s; s'; s'
+        # (; s_n; s_n)] for the critics and target twins
+        torch._foreach_copy_(ws.destinations, [*ws.sources, obs, next_obs, obs, obs,
+                                               *(v for v in value_obs for _ in range(2))])
+        actor_x, logits = _forward(ws.actor, ws.actor_in, act, ws.actor_out)
         logp_all = torch.log_softmax(logits, 1)
         p_all = logp_all.exp()
-        critic_w = self._critic_weights(self.critic, lo, hi)
-        stack_w = [torch.cat([c] + [t] * k) for c, t in
-                   zip(critic_w, self._critic_weights(self.target, lo, hi), strict=True)]
-        critic_in = torch.cat([obs, obs] + [v for v in value_obs for _ in range(2)])
-        critic_x, out = _forward(stack_w, self._with_ones(critic_in), cfg.activation)
-        q_all = self._dueling(out)
+        critic_x, out = _forward(ws.critic, ws.critic_in, act, ws.critic_out)
+        q_all = self._dueling(out, ws.q)
         q = q_all[: 2 * n]  # the twin critics on s
+        # rows of the action one-hot and of d loss / d (head output) per unit d loss / d Q(s, a)
+        codes = self._action_codes[:, b[:, d].long()].transpose(0, 1).contiguous()
+        onehot, head_grad = codes[:, :a], codes[:, a:] if cfg.dueling else codes
         # CRITIC training
         y = reward + cfg.gamma * (1.0 - done) * self._soft_value(
             p_all[:, :, bs : 2 * bs], logp_all[:, :, bs : 2 * bs], q_all[2 * n : 4 * n], alpha)
-        a2 = action.repeat(2, 1)[:, None, :]  # [2n, 1, B]: the action, for both twins
-        q_a = q.gather(1, a2)[:, 0]  # [2n, B]
-        # twin-stacked [2n, B] quantities as [2, n, B] views, so that per-agent ones broadcast
-        td = q_a.view(2, n, bs) - y
-        critic_loss = _twin_sum((td ** 2 * weight).sum(-1).view(2 * n), n)  # [n]
+        # twin-stacked quantities as [2, n, ...] views, so that per-agent ones broadcast
+        q_a = (q.view(2, n, a, bs) * onehot).sum(2)  # [2, n, B]
+        td = q_a - y
         g_qa = 2.0 * weight * td  # d critic_loss / d q_a
+        critic_loss = (td ** 2 * weight).sum(-1)  # [2, n]: critic 1's, critic 2's
         if use_nstep:
-            logp_n = torch.log_softmax(_forward(actor_w, self._with_ones(end_obs),
-                                                cfg.activation)[1], 1)
+            # the actor's pass on s_n is a GEMM of its own: a float64 GEMM's columns can round
+            # differently with the matrix's width (seen on AMD EPYC), and the agents without
+            # n-step losses must compute what they compute alone
+            logp_n = torch.log_softmax(_forward(ws.actor, end_obs, act)[1], 1)
             y_n = ret + discount * (1.0 - end_done) * self._soft_value(
                 logp_n.exp(), logp_n, q_all[4 * n :], alpha)
-            td_n = q_a.view(2, n, bs) - y_n
+            td_n = q_a - y_n
             lam = self._weights("nstep_weight")[lo:hi]
-            critic_loss = critic_loss + lam * _twin_sum((td_n ** 2 * weight).sum(-1).view(2 * n),
-                                                        n)
+            critic_loss = critic_loss + lam * (td_n ** 2 * weight).sum(-1)
             g_qa = g_qa + 2.0 * lam[:, None] * weight * td_n
-        g_q = torch.zeros_like(q).scatter_(1, a2, g_qa.view(2 * n, 1, bs))
+        g_out = (g_qa[:, :, None] * head_grad).reshape(2 * n, -1, bs)
         if use_margin:  # large-margin classification on the demonstration rows
             demo_w = is_demo * (weight > 0)
             per_row = (self._weights("margin_weight")[lo:hi, None] * demo_w
-                       / demo_w.sum(-1, keepdim=True).clamp(min=1.0)).repeat(2, 1)  # [2n, B]
-            q_m = q + torch.full_like(q, self.losses.margin).scatter_(1, a2, 0.0)
-            best = q_m.amax(1, keepdim=True)
-            critic_loss = critic_loss + _twin_sum(((best[:, 0] - q_a) * per_row).sum(-1), n)
+                       / demo_w.sum(-1, keepdim=True).clamp(min=1.0))  # [n, B]
+            q_m = q.view(2, n, a, bs) + (1.0 - onehot) * self.losses.margin
+            best = q_m.amax(2, keepdim=True)
+            critic_loss = critic_loss + ((best[:, :, 0] - q_a) * per_row).sum(-1)
             ties = (q_m == best).to(q.dtype)  # amax's gradient is shared among equal maxima
-            g_q = g_q + per_row[:, None] * ties / ties.sum(1, keepdim=True)
-            g_q = g_q.scatter_add_(1, a2, -per_row[:, None])
-        critic_grads = self._critic_gradients(critic_w, critic_x, g_q)
+            g_margin = per_row[:, None] * (ties / ties.sum(2, keepdim=True) - onehot)
+            g_out = g_out + self._head_gradient(g_margin.reshape(2 * n, a, bs))
+        grads = _backward([(w[: 2 * n], b_[: 2 * n]) for w, b_ in ws.critic],
+                          [x[: 2 * n] for x in critic_x], g_out, act, ws.scratch["critic"])
+        if cfg.dueling:  # the advantage head, then the value head
+            grads = [*grads[:4], grads[4][:, :a], grads[5][:, :a], grads[4][:, a:],
+                     grads[5][:, a:]]
         if use_l2:
             lam = self._weights("l2_weight")[lo:hi]
             weights = [_twins(w.detach(), lo, hi, self.n) for w, _ in self.critic.layers]
             sq = torch.stack([(w ** 2).sum((1, 2)) for w in weights]).sum(0)
-            critic_loss = critic_loss + lam * _twin_sum(sq, n)
+            critic_loss = critic_loss + lam * sq.view(2, n)
             lam2 = 2.0 * lam.repeat(2)[:, None, None]
-            for g, w in zip(critic_grads[::2], weights, strict=True):
+            for g, w in zip(grads[::2], weights, strict=True):
                 g.add_(lam2 * w)
-        self._put(self.critic.parameters(), critic_grads, lo, hi, twins=True)
-        return {"lo": lo, "hi": hi, "obs": obs, "weight": weight, "alpha": alpha, "q": q,
-                "p": p_all[:, :, :bs], "logp": logp_all[:, :, :bs], "actor_w": actor_w,
-                "actor_x": [x[:, :, :bs] for x in actor_x], "critic_loss": critic_loss}
+        self._put(self.critic.parameters(), grads, lo, hi, twins=True)
+        return {"lo": lo, "hi": hi, "ws": ws, "weight": weight, "alpha": alpha, "q": q,
+                "p": p_all[:, :, :bs], "logp": logp_all[:, :, :bs],
+                "actor_x": [x[:, :, :bs] for x in actor_x],
+                "critic_loss": critic_loss[0] + critic_loss[1]}
 
     @torch.no_grad()
     def _new_q(self, ctx: dict[str, Any]) -> torch.Tensor:
         """The twin critics' values on s after the critics' step (sequential order)."""
-        critic_w = self._critic_weights(self.critic, ctx["lo"], ctx["hi"])
-        obs = ctx["obs"]
-        return self._dueling(_forward(critic_w, self._with_ones(torch.cat([obs, obs])),
-                                      self.cfg.activation)[1])
+        ws, rows = ctx["ws"], 2 * (ctx["hi"] - ctx["lo"])
+        torch._foreach_copy_(ws.destinations[: ws.critic_copies],
+                             ws.sources[: ws.critic_copies])
+        return self._dueling(_forward([(w[:rows], b[:rows]) for w, b in ws.critic],
+                                      ws.critic_in[:rows], self.cfg.activation)[1])
 
     @torch.no_grad()
     def _actor_part(self, ctx: dict[str, Any], q: torch.Tensor | None = None) -> torch.Tensor:
@@ -686,50 +772,42 @@ class DiscreteSAC:
         p, logp = ctx["p"], ctx["logp"]
         f = alpha * logp - torch.min(q[:n], q[n:])
         pf = p * f
-        actor_loss = (pf.sum(1) * weight).sum(-1)  # [n]
+        pf_sum = pf.sum(1, keepdim=True)
         # d/dz of sum_a pi_a (alpha log pi_a - Q_a) through the softmax: pi (f - E_pi f)
-        g_logits = weight[:, None] * (pf - p * pf.sum(1, keepdim=True))
-        actor_grads = _backward(ctx["actor_w"], ctx["actor_x"], g_logits, self.cfg.activation)
-        self._put(self.actor.parameters(), actor_grads, lo, hi, twins=False)
+        g_logits = weight[:, None] * (pf - p * pf_sum)
+        ws = ctx["ws"]
+        actor_grads = _backward(ws.actor, ctx["actor_x"], g_logits, self.cfg.activation,
+                                ws.scratch["actor"])
         entropy = (-(p * logp).sum(1) * weight).sum(-1)  # [n], mean over the drawn rows
         # TEMPERATURE training: d/d log_alpha of -log_alpha (H_target - H)
-        self._put([self._alpha_param], [(entropy - self.target_entropy[lo:hi])[:, None]], lo, hi,
+        self._put([*self.actor.parameters(), self._alpha_param],
+                  [*actor_grads, (entropy - self.target_entropy[lo:hi])[:, None]], lo, hi,
                   twins=False)
+        actor_loss = (pf_sum[:, 0] * weight).sum(-1)  # [n]
         return torch.stack([ctx["critic_loss"], actor_loss, alpha[:, 0, 0], entropy])
 
-    def _critic_weights(self, net: _Stack, lo: int, hi: int) -> list[torch.Tensor]:
-        """The layers of ``net`` for the twins of agents ``lo .. hi - 1`` with their biases as
-        a last column; with dueling heads the advantage and value heads as one layer."""
-        layers = [(_twins(w, lo, hi, self.n), _twins(b, lo, hi, self.n)) for w, b in net.layers]
-        w = [_augmented(layer) for layer in layers[:2]]
-        return [*w, torch.cat([_augmented(layer) for layer in layers[2:]], 1)]
+    def _workspace(self, lo: int, hi: int, k: int, bs: int) -> _Workspace:
+        """The :class:`_Workspace` of agents ``lo .. hi - 1`` with ``k`` target passes on
+        batches of ``bs`` transitions (made on first use)."""
+        key = (lo, hi, k, bs)
+        if key not in self._workspaces:
+            self._workspaces[key] = _Workspace.of(self, lo, hi, k, bs)
+        return self._workspaces[key]
 
-    def _dueling(self, out: torch.Tensor) -> torch.Tensor:
+    def _dueling(self, out: torch.Tensor, into: torch.Tensor | None = None) -> torch.Tensor:
+        """Q from the critic head's output (into ``into`` if given)."""
         a = self.cfg.n_actions
         if not self.cfg.dueling:
             return out
         adv = out[:, :a]
-        return out[:, a:] + adv - adv.mean(1, keepdim=True)
+        return torch.add(out[:, a:], adv, out=into).sub_(adv.mean(1, keepdim=True))
 
-    def _critic_gradients(self, weights: list[torch.Tensor], x: list[torch.Tensor],
-                          g_q: torch.Tensor) -> list[torch.Tensor]:
-        """Gradients of the twin critics (the first rows of the stacked pass) from
-        ``g_q = d loss / d Q``, in the order of :meth:`_Stack.parameters`."""
-        rows = g_q.shape[0]
-        if self.cfg.dueling:  # Q = V + A - mean(A)
-            g_out = torch.cat([g_q - g_q.mean(1, keepdim=True), g_q.sum(1, keepdim=True)], 1)
-        else:
-            g_out = g_q
-        grads = _backward([w[:rows] for w in weights], [h[:rows] for h in x], g_out,
-                          self.cfg.activation)
-        if not self.cfg.dueling:
-            return grads
-        a = self.cfg.n_actions  # the advantage head, then the value head
-        return [*grads[:4], grads[4][:, :a], grads[5][:, :a], grads[4][:, a:], grads[5][:, a:]]
-
-    def _with_ones(self, x: torch.Tensor) -> torch.Tensor:
-        """``x: [M, features, B]`` with a row of ones below (the bias input)."""
-        return torch.cat([x, x.new_ones(x.shape[0], 1, x.shape[2])], 1)
+    def _head_gradient(self, g_q: torch.Tensor) -> torch.Tensor:
+        """d loss / d (critic head output) from ``g_q = d loss / d Q`` (dueling: the advantage
+        rows, then the value row)."""
+        if not self.cfg.dueling:  # Q = V + A - mean(A)
+            return g_q
+        return torch.cat([g_q - g_q.mean(1, keepdim=True), g_q.sum(1, keepdim=True)], 1)
 
     def _put(self, params: list[torch.Tensor], grads: list[torch.Tensor], lo: int, hi: int,
              twins: bool) -> None:
