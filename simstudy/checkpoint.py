@@ -42,7 +42,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from simstudy.errors import SimStudyError
+from simstudy.errors import SimStudyError, disk_error
 
 __all__ = ["CheckpointError", "load_checkpoint", "read_checkpoint_meta", "save_checkpoint"]
 
@@ -124,20 +124,41 @@ def _decode(value: Any, arrays: Any) -> Any:
 def save_checkpoint(path: str | os.PathLike[str], state: Any, *,
                     meta: dict[str, Any] | None = None) -> Path:
     """Write ``state`` (and ``meta``, plain JSON values) to ``path`` atomically: the file is
-    complete or absent, never half-written (a temporary file renamed over it)."""
+    complete or absent, never half-written (a temporary file renamed over it).
+
+    Raises
+    ------
+    simstudy.errors.SimStudyError
+        The disk refuses (full, read-only, no permission): one line naming the file; the
+        temporary file is removed and an earlier checkpoint at ``path`` is left as it was.
+    """
     path = Path(path)
     encoder = _Encoder()
     doc = {"meta": meta or {}, "state": encoder.encode(state)}
     text = json.dumps(doc, allow_nan=False, separators=(",", ":"))
     tmp = path.with_name(path.name + ".tmp")
-    with zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED) as z:
-        z.writestr(_STATE, text.encode("utf-8"))
-        for i, array in enumerate(encoder.arrays):
-            buf = io.BytesIO()
-            np.lib.format.write_array(buf, array, allow_pickle=False)
-            z.writestr(f"arrays/{i}.npy", buf.getvalue())
-    os.replace(tmp, path)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_STORED) as z:
+            z.writestr(_STATE, text.encode("utf-8"))
+            for i, array in enumerate(encoder.arrays):
+                buf = io.BytesIO()
+                np.lib.format.write_array(buf, array, allow_pickle=False)
+                z.writestr(f"arrays/{i}.npy", buf.getvalue())
+        os.replace(tmp, path)
+    except OSError as e:
+        _discard(tmp)
+        raise disk_error(path, e) from None
+    except BaseException:
+        _discard(tmp)
+        raise
     return path
+
+
+def _discard(path: Path) -> None:
+    try:
+        path.unlink(missing_ok=True)
+    except OSError:  # the disk refuses even that; nothing was written then
+        pass
 
 
 def _damaged(path: Path, reason: str) -> CheckpointError:

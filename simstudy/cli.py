@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, Any, Literal
@@ -16,18 +17,44 @@ app = typer.Typer(help="Simulate human-robot co-learning studies of the UR3 game
                   no_args_is_help=True, add_completion=False)
 
 
+MAX_PARTICIPANTS = 1_000
+"""Participants of one simulated study without ``--allow-large``."""
+MAX_PER_GROUP = 500
+"""Participants per group of a sweep's or a pool's studies without ``--allow-large``."""
+MAX_STUDIES = 10_000
+"""Studies of one sweep without ``--allow-large``."""
+MAX_EPISODES = 10_000
+"""Episodes per agent and noise level of an evaluation without ``--allow-large``."""
+MAX_DRAWS = 100_000
+"""Designs per n of a power analysis without ``--allow-large``."""
+MAX_N = 1_000
+"""Participants per group of a power analysis's designs without ``--allow-large``."""
+
+_PARTICIPANTS_WHY = ("the thesis's studies have 8 to 16 participants, and every simulated one "
+                     "keeps its games and replay buffer in memory while the study runs")
+
+
+
 @app.callback()
 def _root() -> None:
     """Simulate human-robot co-learning studies of the UR3 game."""
 
 
+_ALLOW_LARGE = ("Go beyond the caps on sizes (participants, studies, episodes, draws, n) "
+                "deliberately; what cannot fit in memory is refused all the same.")
+
+
 @app.command()
 def run(
-    out: Annotated[Path, typer.Option(help="Study folder to create (must not exist).")],
+    out: Annotated[Path, typer.Option(help="Study folder to create (new or empty). Rerunning "
+                                      "resumes an interrupted run; on a finished run of the "
+                                      "same options it says so and exits 0.")],
     preset: Annotated[str, typer.Option(help="Preset (simstudy presets lists them).")] = "smoke",
-    participants: Annotated[int | None, typer.Option(help="Number of participants "
-                                                     "(default: the preset's).")] = None,
-    seed: Annotated[int, typer.Option(help="Seed; the same seed gives the same folder.")] = 0,
+    participants: Annotated[int | None, typer.Option(
+        help=f"Number of participants (default: the preset's; at most {MAX_PARTICIPANTS:,} "
+             "without --allow-large).")] = None,
+    seed: Annotated[int, typer.Option(help="Seed (a whole number >= 0); the same seed gives "
+                                      "the same folder.")] = 0,
     backend: Annotated[str | None, typer.Option(help="Physics: mujoco (default) or "
                                                 "kinematic.")] = None,
     device: Annotated[str, typer.Option(help="Where the agents train: cpu (default) or cuda "
@@ -36,12 +63,14 @@ def run(
         help="Processes the offline training shards the agents over, one torch thread each: "
              "auto (the usable cores; one for short sessions) or a number. The study folder "
              "is the same bytes for any value.")] = "auto",
+    allow_large: Annotated[bool, typer.Option(help=_ALLOW_LARGE)] = False,
 ) -> None:
     """Simulate a study and write its folder. Rerunning an interrupted command resumes it.
 
     Example: simstudy run --preset smoke --out smoke_study/
     """
-    _guarded(_run, out, preset, participants, seed, backend, device, train_processes)
+    _guarded(_run, out, preset, participants, seed, backend, device, train_processes,
+             allow_large)
 
 
 def _guarded(fn: Callable[..., None], *args: Any) -> None:
@@ -63,6 +92,13 @@ _SIMULATION_EXTRA = {"torch", "mujoco", "cmeel", "example_robot_data", "dask", "
 """Modules of the ``sim`` extra (imported only when a simulation runs)."""
 
 
+def _cap(option: str, value: int, cap: int, why: str, allow_large: bool) -> None:
+    """Refuse ``value`` above ``cap`` unless ``--allow-large`` asks for it."""
+    if value > cap and not allow_large:
+        raise SimStudyError(f"{option} {value:,} is above the cap of {cap:,} ({why}); pass "
+                            "--allow-large to go beyond it deliberately")
+
+
 def _train_processes(text: str) -> int | Literal["auto"]:
     if text == "auto":
         return "auto"
@@ -73,19 +109,27 @@ def _train_processes(text: str) -> int | Literal["auto"]:
 
 
 def _run(out: Path, preset: str, participants: int | None, seed: int,
-         backend: str | None, device: str = "cpu", train_processes: str = "auto") -> None:
+         backend: str | None, device: str = "cpu", train_processes: str = "auto",
+         allow_large: bool = False) -> None:
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-    from simstudy.config import check
+    from simstudy.protocol import MAX_SEED, check_new_study, finished_study, run_study
     from simstudy.protocol import preset as get_preset
-    from simstudy.protocol import run_study
 
     if backend not in (None, "mujoco", "kinematic"):
         raise SimStudyError(f"--backend must be mujoco or kinematic, got {backend!r}")
+    if not 0 <= seed <= MAX_SEED:
+        raise SimStudyError(f"--seed must be a whole number from 0 to {MAX_SEED:,}, got {seed}")
     processes = _train_processes(train_processes)
+    if participants is not None:
+        _cap("--participants", participants, MAX_PARTICIPANTS, _PARTICIPANTS_WHY, allow_large)
     cfg = get_preset(preset, participants=participants, backend=backend,  # type: ignore[arg-type]
                      device=device)
-    check(cfg)  # before the progress bar, so that a bad option is one line
+    if finished_study(cfg, out, seed):
+        typer.echo(f"already finished: {out} holds this study (preset {cfg.name}, seed {seed}, "
+                   f"{cfg.backend} physics); nothing to do")
+        return
+    check_new_study(cfg, out, seed)  # before the progress bar, so that a bad option is one line
     with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn(
             "{task.completed}/{task.total}"), TimeElapsedColumn(), transient=False) as bar:
         task = bar.add_task(f"{cfg.name}: {cfg.participants} participants", total=None)
@@ -130,12 +174,13 @@ def sweep(
         help=f"Participants per group, e.g. 4,8 (default: each preset's). {_GRID_HELP}")
     ] = None,
     backend: Annotated[str | None, typer.Option(
-        help=f"kinematic (default for sweeps), mujoco, or both. {_GRID_HELP}")] = None,
+        help=f"kinematic (default for sweeps), mujoco, or both (kinematic,mujoco). "
+             f"{_GRID_HELP}")] = None,
     workers: Annotated[int | None, typer.Option(
         help="Worker processes of the local cluster (default: one per core).")] = None,
     scheduler: Annotated[str | None, typer.Option(
         help="Address of a running dask scheduler (tcp://host:8786) instead of a local "
-             "cluster.")] = None,
+             "cluster; one that does not answer within 5 s is an error.")] = None,
     retries: Annotated[int, typer.Option(
         help="Runs of a task after its worker died or it failed unexpectedly.")] = 2,
     studies_per_task: Annotated[int | None, typer.Option(
@@ -144,6 +189,7 @@ def sweep(
              "the same results, bit for bit, faster where training dominates small studies; "
              "a batch keeps no checkpoints (default 1: one study per task). Overrides the "
              "grid file's studies_per_task.")] = None,
+    allow_large: Annotated[bool, typer.Option(help=_ALLOW_LARGE)] = False,
 ) -> None:
     """Simulate a grid of studies (presets x backends x participants per group x seeds) on
     dask.distributed and write one results table. Rerunning resumes.
@@ -151,11 +197,33 @@ def sweep(
     Example: simstudy sweep --preset smoke --seeds 0-19 --studies-per-task 4 --out sweep/
     """
     _guarded(_sweep, out, grid, preset, seeds, per_group, backend, workers, scheduler, retries,
-             studies_per_task)
+             studies_per_task, allow_large)
 
 
 def _names(text: str) -> tuple[str, ...]:
     return tuple(v.strip() for v in text.split(",") if v.strip())
+
+
+def _backends(text: str) -> tuple[str, ...]:
+    """``--backend``: names, ``both`` standing for kinematic and mujoco."""
+    names = _names(text)
+    return ("kinematic", "mujoco") if names == ("both",) else names
+
+
+def _check_grid(grid: Any, workers: int | None, allow_large: bool) -> None:
+    """The caps on a sweep's size (``--allow-large`` goes beyond them)."""
+    import math
+
+    _cap("the sweep's number of studies", math.prod(len(v) for v in (
+        grid.presets, grid.seeds, grid.per_group, grid.backends)), MAX_STUDIES,
+         "every study is a folder on disk and a task; a grid this large is usually a typo in "
+         "--seeds", allow_large)
+    for n in grid.per_group:
+        if n is not None:
+            _cap("--per-group", n, MAX_PER_GROUP, _PARTICIPANTS_WHY, allow_large)
+    if workers is not None:
+        _cap("--workers", workers, 4 * max(1, os.cpu_count() or 1), "one worker process per "
+             "core is fastest; each holds its own copy of torch", allow_large)
 
 
 def _grid(grid: Path | None, preset: str | None, seeds: str | None, per_group: str | None,
@@ -171,7 +239,7 @@ def _grid(grid: Path | None, preset: str | None, seeds: str | None, per_group: s
         (base.seeds if base else (0,)),
         per_group=parse_ints(per_group, "--per-group") if per_group is not None else
         (base.per_group if base else (None,)),
-        backends=_names(backend) if backend is not None else  # type: ignore[arg-type]
+        backends=_backends(backend) if backend is not None else  # type: ignore[arg-type]
         (base.backends if base else ("kinematic",)),
         studies_per_task=studies_per_task if studies_per_task is not None else
         (base.studies_per_task if base else 1),
@@ -229,9 +297,11 @@ def _run_sweep(grid: Any, out: Path, workers: int | None, scheduler: str | None,
 
 def _sweep(out: Path, grid: Path | None, preset: str | None, seeds: str | None,
            per_group: str | None, backend: str | None, workers: int | None,
-           scheduler: str | None, retries: int, studies_per_task: int | None) -> None:
-    result = _run_sweep(_grid(grid, preset, seeds, per_group, backend, studies_per_task), out,
-                        workers, scheduler, retries)
+           scheduler: str | None, retries: int, studies_per_task: int | None,
+           allow_large: bool = False) -> None:
+    points = _grid(grid, preset, seeds, per_group, backend, studies_per_task)
+    _check_grid(points, workers, allow_large)
+    result = _run_sweep(points, out, workers, scheduler, retries)
     t = result.tasks
     count = t["status"].value_counts()
     typer.echo(f"wrote {result.path}: {len(t)} studies, {count.get('simulated', 0)} simulated, "
@@ -280,7 +350,8 @@ def power(
              "instead of simulating; repeatable.")] = None,
     groups: Annotated[str | None, typer.Option(
         help="The two groups to compare, e.g. NoTL,LfD (default: the studies' two).")] = None,
-    draws: Annotated[int, typer.Option(help="Designs drawn per n.")] = 1000,
+    draws: Annotated[int, typer.Option(help=f"Designs drawn per n (at most {MAX_DRAWS:,} "
+                                       "without --allow-large).")] = 1000,
     alpha: Annotated[str, typer.Option(help="Significance levels, e.g. 0.05,0.01 (all from "
                                        "the same designs).")] = "0.05",
     seed: Annotated[int, typer.Option(help="Seed of the draws.")] = 0,
@@ -288,6 +359,7 @@ def power(
         help="Worker processes of the local cluster that simulates the pool.")] = None,
     scheduler: Annotated[str | None, typer.Option(
         help="Address of a running dask scheduler for simulating the pool.")] = None,
+    allow_large: Annotated[bool, typer.Option(help=_ALLOW_LARGE)] = False,
 ) -> None:
     """Simulation-based power analysis: draw many designs of n per group from a pool of
     simulated participants and run the report's tests on each. Rerunning resumes the pool.
@@ -296,22 +368,31 @@ def power(
     --n 4,6,8,12,16 --out power/
     """
     _guarded(_power, out, n, preset, per_group, seeds, backend, pool_from, groups, draws,
-             alpha, seed, workers, scheduler)
+             alpha, seed, workers, scheduler, allow_large)
 
 
 def _floats(text: str, what: str) -> tuple[float, ...]:
     try:
         return tuple(float(v) for v in text.split(","))
     except ValueError:
-        raise SimStudyError(f"{what} must be numbers separated by commas, got {text!r}") from None
+        shown = repr(text) if len(text) <= 80 else repr(text[:80] + "...")
+        raise SimStudyError(f"{what} must be numbers separated by commas, got {shown}") from None
 
 
 def _power(out: Path, n: str, preset: str | None, per_group: int | None, seeds: str,
            backend: str, pool_from: list[Path] | None, groups: str | None, draws: int,
-           alpha: str, seed: int, workers: int | None, scheduler: str | None) -> None:
+           alpha: str, seed: int, workers: int | None, scheduler: str | None,
+           allow_large: bool = False) -> None:
     import time
 
-    from simstudy.power import pool_from_studies, power_analysis, write_power
+    from simstudy.power import (
+        POOL,
+        check_power_folder,
+        own_power_folder,
+        pool_from_studies,
+        power_analysis,
+        write_power,
+    )
     from simstudy.sweep import SweepGrid, groups_phrase, parse_ints
 
     ns = parse_ints(n, "--n")
@@ -320,6 +401,18 @@ def _power(out: Path, n: str, preset: str | None, per_group: int | None, seeds: 
     if (preset is None) == (not pool_from):
         raise SimStudyError("give either --preset (simulate the pool) or --pool-from (existing "
                             "study folders)")
+    if seed < 0:
+        raise SimStudyError(f"--seed must be a whole number >= 0, got {seed}")
+    if draws < 1:
+        raise SimStudyError(f"--draws must be a whole number >= 1, got {draws}")
+    _cap("--draws", draws, MAX_DRAWS, "each design runs the robust ANOVA, about 10 ms: "
+         f"{MAX_DRAWS:,} designs take about 20 minutes per n", allow_large)
+    for size in ns:
+        _cap("--n", size, MAX_N, "the robust ANOVA's matrices grow with the square of the "
+             "designs' participants, and a pool is rarely larger than a few hundred",
+             allow_large)
+    inputs = list(pool_from or ())
+    check_power_folder(out, inputs)  # before any work
     start = time.perf_counter()
     if preset is not None:
         from simstudy.protocol import PRESETS
@@ -337,7 +430,9 @@ def _power(out: Path, n: str, preset: str | None, per_group: int | None, seeds: 
                                     f"{list(PRESETS[preset].groups)}, got {list(chosen)}")
         grid = SweepGrid(presets=(preset,), seeds=parse_ints(seeds, "--seeds"),
                          per_group=(per_group,), backends=(backend,))  # type: ignore[arg-type]
-        result = _run_sweep(grid, out / "pool", workers, scheduler, retries=2)
+        _check_grid(grid, workers, allow_large)
+        folder = own_power_folder(out)
+        result = _run_sweep(grid, folder / POOL, workers, scheduler, retries=2)
         t = result.tasks
         if result.failed:
             why = t.loc[t["status"] == "failed", "error"].iloc[0]
@@ -345,15 +440,15 @@ def _power(out: Path, n: str, preset: str | None, per_group: int | None, seeds: 
                                 "fix the cause and rerun to resume")
         typer.echo(f"pool: {len(t)} studies ready after {time.perf_counter() - start:.1f} s")
         _print_cost(result)
-        paths: list[Path] = [out / "pool" / "studies" / task.name for task in grid.tasks()]
+        paths: list[Path] = [folder / POOL / "studies" / task.name for task in grid.tasks()]
     else:
-        paths = list(pool_from or ())
+        paths = inputs
     pool = pool_from_studies(paths, groups=chosen)
     typer.echo(f"pool: {pool.sizes[0]} {pool.groups[0]} and {pool.sizes[1]} {pool.groups[1]} "
                f"participants, test blocks 1 to {pool.last_block}")
     t0 = time.perf_counter()
     result = power_analysis(pool, n_per_group=ns, draws=draws, alphas=alphas, seed=seed)
-    written = write_power(result, out)
+    written = write_power(result, out, inputs=inputs)
     typer.echo(f"{draws} designs per n for n = {', '.join(map(str, ns))} in "
                f"{time.perf_counter() - t0:.1f} s")
     for note in result.notes:
@@ -375,23 +470,28 @@ def evaluate(
     partner: Annotated[str, typer.Option(help="Simulated partner on the human's axis: expert, "
                                          "novice or median.")] = "expert",
     seed: Annotated[int, typer.Option(help="Seed; the same seed gives identical files.")] = 0,
-    episodes: Annotated[int, typer.Option(help="Episodes per agent and noise level.")] = 200,
+    episodes: Annotated[int, typer.Option(help="Episodes per agent and noise level (at most "
+                                          f"{MAX_EPISODES:,} without --allow-large).")] = 200,
     noise_cm: Annotated[str, typer.Option(help="Start-position noise levels in cm, "
                                           "comma-separated.")] = "0.5,1,2,3,4,5",
     backend: Annotated[str, typer.Option(help="Physics: kinematic (default) or "
                                          "mujoco.")] = "kinematic",
+    allow_large: Annotated[bool, typer.Option(help=_ALLOW_LARGE)] = False,
 ) -> None:
     """Success rate and steps to the goal of trained agents under start-position noise.
 
     Example: simstudy evaluate sim-main/ --partner expert --seed 0 --episodes 200 --out eval/
     """
-    _guarded(_evaluate, target, out, partner, seed, episodes, noise_cm, backend)
+    _guarded(_evaluate, target, out, partner, seed, episodes, noise_cm, backend, allow_large)
 
 
 def _evaluate(target: Path, out: Path, partner: str, seed: int, episodes: int, noise_cm: str,
-              backend: str) -> None:
-    from simstudy.evaluate import evaluate, write_evaluation
+              backend: str, allow_large: bool = False) -> None:
+    from simstudy.evaluate import check_evaluation_folder, evaluate, write_evaluation
 
+    _cap("--episodes", episodes, MAX_EPISODES, "the paper plays 200 per agent and noise "
+         "level; every episode is a row of episodes.csv", allow_large)
+    check_evaluation_folder(out, target)  # before any work
     levels = _floats(noise_cm, "--noise-cm")
     result = evaluate(target, partner=partner, seed=seed, episodes=episodes, noise_cm=levels,
                       backend=backend)  # type: ignore[arg-type]

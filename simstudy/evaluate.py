@@ -48,8 +48,7 @@ import itertools
 import json
 import math
 import os
-import shutil
-import tempfile
+import re
 from dataclasses import asdict, dataclass, fields
 from functools import cache
 from pathlib import Path
@@ -60,8 +59,10 @@ import pandas as pd
 
 from hrcstats.errors import StudyError
 from hrcstats.manifest import Manifest
+from hrcstats.outputs import check_output_folder, replace_output, write_csv
 from simstudy import __version__
-from simstudy.errors import SimStudyError
+from simstudy.config import check_game
+from simstudy.errors import SimStudyError, check_memory, output_errors
 from simstudy.game import GameConfig, KinematicBackend, TeamGame
 from simstudy.humans import EXPERT, HumanProfile, HumanTeam, sample_profiles
 from simstudy.policy import Policy
@@ -72,7 +73,9 @@ __all__ = [
     "PARTNERS",
     "EvaluationResult",
     "Partner",
+    "check_evaluation_folder",
     "evaluate",
+    "evaluation_bytes",
     "partner",
     "write_evaluation",
 ]
@@ -218,6 +221,26 @@ class _Agent:
 
 
 # ---------------------------------------------------------------------------- targets
+_SAFE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
+"""A participant id that may name its policy file ``policies/<id>.npz``."""
+
+
+def _policy_path(folder: Path, pid: str) -> Path:
+    """``policies/<pid>.npz`` of the study ``folder``, refused unless ``pid`` is a plain file
+    name and the file lies inside the study (no ``..``, no ``/``, no link out of it)."""
+    if not _SAFE_ID.fullmatch(pid):
+        raise SimStudyError(
+            f"{folder / 'study.toml'}: participant id {pid!r} cannot name a policy file "
+            "(policies/<id>.npz); ids are letters, digits, '.', '_' and '-', starting with a "
+            "letter or digit")
+    path = folder / "policies" / f"{pid}.npz"
+    root = folder.resolve()
+    if path.exists() and root not in path.resolve().parents:
+        raise SimStudyError(f"{path} points outside the study folder {folder}; evaluate reads "
+                            "only the policies inside the study")
+    return path
+
+
 def _read_study(folder: Path) -> tuple[list[_Agent], GameConfig, list[str]]:
     try:
         manifest = Manifest.read(folder)
@@ -227,7 +250,7 @@ def _read_study(folder: Path) -> tuple[list[_Agent], GameConfig, list[str]]:
     agents = []
     missing = []
     for team in manifest.participants:
-        path = folder / "policies" / f"{team.id}.npz"
+        path = _policy_path(folder, team.id)
         if not path.is_file():
             missing.append(team.id)
             continue
@@ -239,7 +262,7 @@ def _read_study(folder: Path) -> tuple[list[_Agent], GameConfig, list[str]]:
             f"{folder}: no policy file for {', '.join(missing)} (expected "
             f"policies/<participant>.npz); simstudy run writes one per agent (older simulated "
             "folders and real studies have none: evaluate a policy file instead)")
-    expert = folder / "policies" / "expert.npz"
+    expert = _policy_path(folder, "expert")
     if expert.is_file():
         agents.append(_Agent("expert", "reference", "reference", Policy.load(expert)))
     return agents, _study_game(folder, manifest), groups
@@ -249,17 +272,41 @@ def _study_game(folder: Path, manifest: Manifest) -> GameConfig:
     path = folder / "simulation.json"
     if not path.is_file():  # a real study: the thesis' game in the study's geometry
         (x_range, y_range), goal = manifest.design.workspace, manifest.design.goal
-        return GameConfig(x_range=x_range, y_range=y_range, goal=goal)
+        game = GameConfig(x_range=x_range, y_range=y_range, goal=goal)
+        try:
+            check_game(game)
+        except SimStudyError as e:
+            raise SimStudyError(f"{folder / 'study.toml'}: the study's workspace and goal "
+                                f"cannot be played: {e}") from None
+        return game
     try:
-        game = json.loads(path.read_text(encoding="utf-8"))["config"]["game"]
+        sim = json.loads(path.read_text(encoding="utf-8"))
+        game = sim["config"]["game"]
         known = {f.name for f in fields(GameConfig)}
-        if not isinstance(game, dict) or set(game) - known:
-            raise ValueError(f"unknown game settings {sorted(set(game) - known)}")
+        if not isinstance(game, dict):
+            raise ValueError("config.game is not a table of settings")
+        if set(game) - known:
+            unknown = sorted(str(k)[:40] for k in set(game) - known)
+            raise ValueError(f"unknown game settings {unknown}")
         settings: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
                                     for k, v in game.items()}
-        return GameConfig(**settings)
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        raise SimStudyError(f"{path}: cannot read the game configuration ({e})") from None
+        cfg = GameConfig(**settings)
+    except OSError as e:
+        raise SimStudyError(f"{path}: cannot read the game configuration ({e.strerror or e})"
+                            ) from None
+    except UnicodeDecodeError:
+        raise SimStudyError(f"{path}: cannot read the game configuration (not UTF-8 text)"
+                            ) from None
+    except json.JSONDecodeError:
+        raise SimStudyError(f"{path}: cannot read the game configuration (not JSON)") from None
+    except (ValueError, KeyError, TypeError) as e:
+        what = f"no {e}" if isinstance(e, KeyError) else str(e)
+        raise SimStudyError(f"{path}: cannot read the game configuration ({what})") from None
+    try:
+        check_game(cfg)
+    except SimStudyError as e:
+        raise SimStudyError(f"{path}: {e}") from None
+    return cfg
 
 
 def _read_target(target: Path) -> tuple[list[_Agent], GameConfig, list[str]]:
@@ -270,8 +317,9 @@ def _read_target(target: Path) -> tuple[list[_Agent], GameConfig, list[str]]:
         return _read_study(target)
     if target.is_file():
         pol = Policy.load(target)
-        row = str(pol.meta.get("participant") or target.stem)
-        group = str(pol.meta.get("condition") or "")
+        row, group = pol.meta.get("participant"), pol.meta.get("condition")
+        row = row if isinstance(row, str) and row and len(row) <= 100 else target.stem
+        group = group if isinstance(group, str) and len(group) <= 100 else ""
         return [_Agent(row, "policy", group, pol)], GameConfig(), [group]
     raise SimStudyError(f"{target} does not exist; give a study folder or a policy file (.npz)")
 
@@ -506,6 +554,15 @@ def evaluate(target: str | os.PathLike[str], *, partner: str = "expert", seed: i
     if cfg.max_steps != _CAP_STEPS:
         raise SimStudyError(f"the study's games last {cfg.max_steps} steps; the evaluation counts "
                             f"timeouts at the original game's cap of {_CAP_STEPS}")
+    widest = 100.0 * min(cfg.x_range[1] - cfg.x_range[0], cfg.y_range[1] - cfg.y_range[0]) / 2
+    if noise[-1] > widest:
+        raise SimStudyError(f"noise of {_num(noise[-1])} cm is more than half the workspace "
+                            f"({widest:.1f} cm): every start would be pushed onto its walls; "
+                            f"give noise levels up to {widest:.1f} cm (the paper: 0.5 to 5)")
+    check_memory(f"an evaluation of {len(agents):,} agents x {len(noise)} noise levels x "
+                 f"{int(episodes):,} episodes", evaluation_bytes(len(agents), len(noise),
+                                                                 int(episodes)),
+                 "play fewer episodes per agent and noise level")
     episodes, seed = int(episodes), int(seed)
     nominal, starts = _starts(cfg, seed, episodes, noise)
     per_chunk = max(1, _MAX_SLOTS // (len(noise) * episodes))
@@ -527,6 +584,14 @@ def evaluate(target: str | os.PathLike[str], *, partner: str = "expert", seed: i
     }
     return EvaluationResult(table, by_noise, by_start, _robustness(by_noise),
                             _initial_state(by_start, _bin_labels(bins)), settings)
+
+
+def evaluation_bytes(agents: int, levels: int, episodes: int) -> int:
+    """An upper estimate of the memory of :func:`evaluate`: the episode table and its copies
+    for the group rows (about 600 bytes an episode), and one chunk of episodes played at once
+    (a game slot and two random generators each, about 4 KB)."""
+    slots = max(_MAX_SLOTS, levels * episodes)
+    return 600 * agents * levels * episodes + 4_000 * slots
 
 
 def _episode_table(agents: list[_Agent], noise: tuple[float, ...], nominal: np.ndarray,
@@ -592,57 +657,47 @@ _FILES = ("robustness.csv", "initial_state.csv", "by_noise.csv", "by_start.csv",
           "evaluation.json", "index.html")
 
 
+WRITER = "simstudy evaluate"
+"""The writer of an evaluation's folder, as :mod:`hrcstats.outputs` names it."""
+
+
+def check_evaluation_folder(out_dir: str | os.PathLike[str],
+                            target: str | os.PathLike[str]) -> Path:
+    """Refuse, before any work, an output folder that an evaluation of ``target`` may not
+    write: a file, a folder with entries an evaluation did not write, ``target`` itself or a
+    folder holding it (:func:`hrcstats.outputs.check_output_folder`)."""
+    with output_errors():
+        return check_output_folder(out_dir, writer=WRITER, inputs=(target,))
+
+
 def write_evaluation(result: EvaluationResult, out_dir: str | os.PathLike[str]) -> Path:
     """Write the tables as CSV, ``evaluation.json`` and ``index.html`` into ``out_dir``.
 
     ``robustness.csv`` and ``initial_state.csv`` are the paper-layout tables (numbers rounded
     to 0.1); ``by_noise.csv``, ``by_start.csv`` and ``episodes.csv`` are the tidy tables at full
-    precision. The folder is written beside ``out_dir`` and replaces it only when complete; a
-    folder holding other files than an evaluation is refused.
+    precision, written safe for spreadsheets (:func:`hrcstats.outputs.write_csv`: an id that
+    starts like a formula is prefixed with a quote). The folder is written beside ``out_dir``
+    and replaces it only when complete (:func:`hrcstats.outputs.replace_output`); a folder that
+    an evaluation did not write, or that holds the evaluated study, is refused.
 
     Returns
     -------
     pathlib.Path
         The path of ``index.html``.
     """
-    out = Path(out_dir).absolute()
-    if out.exists() and not out.is_dir():
-        raise SimStudyError(f"{out} exists and is not a folder; choose another --out")
-    if out.is_dir() and any(out.iterdir()) and not (out / "evaluation.json").is_file():
-        raise SimStudyError(f"{out} is not empty and holds no evaluation (no evaluation.json); "
-                            "choose an empty or new folder with --out")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(prefix=f".{out.name}.partial-", dir=out.parent))
-    try:
-        _csv(result.robustness.round(1), tmp / "robustness.csv")
-        _csv(result.initial_state.round(1), tmp / "initial_state.csv")
-        _csv(result.by_noise, tmp / "by_noise.csv")
-        _csv(result.by_start, tmp / "by_start.csv")
-        _csv(result.episodes, tmp / "episodes.csv")
+    target = result.settings["target"]
+    out = check_evaluation_folder(out_dir, target)
+    with output_errors(), replace_output(out, writer=WRITER, inputs=(target,)) as tmp:
+        write_csv(result.robustness.round(1), tmp / "robustness.csv", index=False)
+        write_csv(result.initial_state.round(1), tmp / "initial_state.csv", index=False)
+        write_csv(result.by_noise, tmp / "by_noise.csv", index=False)
+        write_csv(result.by_start, tmp / "by_start.csv", index=False)
+        write_csv(result.episodes, tmp / "episodes.csv", index=False)
         (tmp / "evaluation.json").write_text(
             json.dumps(result.settings, indent=1, sort_keys=True) + "\n", encoding="utf-8",
             newline="")
         (tmp / "index.html").write_text(_render_html(result), encoding="utf-8", newline="")
-        umask = os.umask(0)
-        os.umask(umask)
-        for path in (tmp, *tmp.iterdir()):
-            path.chmod((0o777 if path.is_dir() else 0o666) & ~umask)
-        if out.exists():
-            old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-", dir=out.parent))
-            old.rmdir()
-            out.rename(old)
-            tmp.rename(out)
-            shutil.rmtree(old, ignore_errors=True)
-        else:
-            tmp.rename(out)
-    except BaseException:
-        shutil.rmtree(tmp, ignore_errors=True)
-        raise
     return out / "index.html"
-
-
-def _csv(frame: pd.DataFrame, path: Path) -> None:
-    path.write_text(frame.to_csv(index=False, lineterminator="\n"), encoding="utf-8", newline="")
 
 
 def _cell(x: Any, digits: int = 1) -> str:

@@ -15,10 +15,13 @@ them. The format loads no code (``numpy.load(..., allow_pickle=False)``):
 
 from __future__ import annotations
 
+import io
 import itertools
 import json
+import math
 import os
 import zipfile
+import zlib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -82,30 +85,99 @@ class Policy:
     @classmethod
     def load(cls, path: str | os.PathLike[str]) -> Policy:
         """Read a policy written by :meth:`save`; a damaged or foreign file is a
-        :class:`~simstudy.errors.SimStudyError` naming it."""
+        :class:`~simstudy.errors.SimStudyError` naming it and what is wrong (never quoting
+        the file's content)."""
         path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                header = json.loads(str(z["meta"][()]))
-                n_layers = sum(1 for k in z.files if k.startswith("w"))
-                layers = tuple((np.array(z[f"w{i}"], float), np.array(z[f"b{i}"], float))
-                               for i in range(n_layers))
-        except (OSError, ValueError, KeyError, zipfile.BadZipFile, json.JSONDecodeError) as e:
-            raise SimStudyError(f"{path}: not a readable simstudy policy file ({e})") from None
+        header, arrays = _read_members(path)
+        if not isinstance(header, dict):
+            raise SimStudyError(f"{path}: the policy's meta is not a table of settings; "
+                                f"{_EXPECTED}")
         if header.get("format") != POLICY_FORMAT:
-            raise SimStudyError(f"{path}: policy format {header.get('format')!r}; this simstudy "
-                                f"reads {POLICY_FORMAT!r}")
-        if not layers or any(w.ndim != 2 or b.shape != (w.shape[0],) for w, b in layers):
+            found = header.get("format")
+            shown = repr(found) if isinstance(found, str) and len(found) <= 40 else "another"
+            raise SimStudyError(f"{path}: policy format {shown}; this simstudy reads "
+                                f"{POLICY_FORMAT!r}")
+        n_layers = sum(1 for k in arrays if k.startswith("w"))
+        if n_layers == 0 or set(arrays) != {f"{c}{i}" for i in range(n_layers) for c in "wb"}:
+            raise SimStudyError(f"{path}: the policy's arrays are not w0, b0, w1, b1, ...; "
+                                f"{_EXPECTED}")
+        layers = tuple((arrays[f"w{i}"], arrays[f"b{i}"]) for i in range(n_layers))
+        if any(w.ndim != 2 or b.shape != (w.shape[0],) for w, b in layers):
             raise SimStudyError(f"{path}: the policy's layer shapes do not fit together")
         for (w, _), (w_next, _) in itertools.pairwise(layers):
             if w_next.shape[1] != w.shape[0]:
                 raise SimStudyError(f"{path}: the policy's layer shapes do not fit together")
+        for name, array in arrays.items():
+            if not np.isfinite(array).all():
+                raise SimStudyError(f"{path}: the policy's weights {name} hold NaN or infinite "
+                                    "values; the agent's training diverged or the file is "
+                                    "damaged")
         meta = {k: v for k, v in header.items()
                 if k not in ("format", "activation", "obs_dim", "n_actions", "hidden")}
         activation = header.get("activation")
         if activation not in ("relu", "tanh"):
-            raise SimStudyError(f"{path}: unknown activation {activation!r}")
+            raise SimStudyError(f"{path}: the policy's activation must be relu or tanh")
         return cls(layers, activation, meta)
+
+
+_EXPECTED = ("a simstudy policy is an .npz archive of a JSON header 'meta' and the float "
+             "layers w0, b0, w1, b1, ... (simstudy run writes them to policies/<id>.npz)")
+
+_MAX_POLICY_VALUES = 10_000_000
+"""Largest number of weights a policy file may hold (the study's actors have about 1,300)."""
+
+
+_HEADER_READERS = {(1, 0): np.lib.format.read_array_header_1_0,
+                   (2, 0): np.lib.format.read_array_header_2_0}
+"""The ``.npy`` header versions a policy may have (``save_npz`` writes 1.0)."""
+
+
+def _read_members(path: Path) -> tuple[Any, dict[str, np.ndarray]]:
+    """The header and the float arrays of a policy file, without loading code or quoting it."""
+    not_policy = f"{path}: not a simstudy policy file; {_EXPECTED}"
+    try:
+        if not zipfile.is_zipfile(path):
+            if not path.is_file():
+                raise SimStudyError(f"{path}: no such policy file")
+            raise SimStudyError(not_policy)
+        with zipfile.ZipFile(path) as z:
+            names = z.namelist()
+            if "meta.npy" not in names or not all(n.endswith(".npy") for n in names):
+                raise SimStudyError(not_policy)
+            arrays: dict[str, np.ndarray] = {}
+            total = 0
+            for name in names:
+                with z.open(name) as f:
+                    version = np.lib.format.read_magic(f)
+                    if version not in _HEADER_READERS:
+                        raise SimStudyError(not_policy)
+                    shape, _, dtype = _HEADER_READERS[version](f)
+                key = name.removesuffix(".npy")
+                size = math.prod(shape)
+                total += size
+                if total > _MAX_POLICY_VALUES:
+                    raise SimStudyError(f"{path}: the policy holds more than "
+                                        f"{_MAX_POLICY_VALUES:,} values; {_EXPECTED}")
+                wanted = "U" if key == "meta" else "fiu"
+                if dtype.kind not in wanted or dtype.hasobject:
+                    raise SimStudyError(f"{path}: member {key} is not an array of "
+                                        f"{'text' if key == 'meta' else 'numbers'}; {_EXPECTED}")
+                array = np.lib.format.read_array(io.BytesIO(z.read(name)), allow_pickle=False)
+                arrays[key] = array if key == "meta" else np.array(array, float)
+    except SimStudyError:
+        raise
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error,
+            NotImplementedError, RuntimeError):
+        raise SimStudyError(f"{path}: a damaged policy file (it cannot be read back); "
+                            f"{_EXPECTED}") from None
+    meta = arrays.pop("meta")
+    if meta.shape != ():
+        raise SimStudyError(not_policy)
+    try:
+        header = json.loads(str(meta[()]))
+    except ValueError:
+        raise SimStudyError(f"{path}: the policy's meta is not JSON; {_EXPECTED}") from None
+    return header, arrays
 
 
 def save_npz(path: str | os.PathLike[str], arrays: dict[str, np.ndarray]) -> None:

@@ -65,15 +65,19 @@ from matplotlib.figure import Figure
 from scipy import stats
 
 from hrcstats import HrcStatsError
+from hrcstats.outputs import MARKER, check_output_folder, replace_output, write_csv
 from hrcstats.stats import mann_whitney, robust_mixed_anova
-from simstudy.errors import SimStudyError
-from simstudy.sweep import ANOVA_DV, MW_DV, TR, groups_phrase, study_blocks, write_atomic
+from simstudy.errors import SimStudyError, check_memory, output_errors
+from simstudy.sweep import ANOVA_DV, MW_DV, TR, groups_phrase, study_blocks
 
 __all__ = [
+    "POOL",
     "TESTS",
     "Pool",
     "PowerResult",
+    "check_power_folder",
     "clopper_pearson",
+    "own_power_folder",
     "plot_effect_sizes",
     "plot_power_curve",
     "pool_from_studies",
@@ -371,7 +375,17 @@ def _check_settings(n_per_group: Sequence[int], draws: int, alphas: Sequence[flo
         raise SimStudyError(f"alphas must be distinct numbers between 0 and 1, got {list(al)}")
     if not 0 < confidence < 1:
         raise SimStudyError(f"confidence must be between 0 and 1, got {confidence}")
-    return tuple(int(n) for n in ns), al
+    ns = tuple(int(n) for n in ns)
+    check_memory(f"a power analysis of {draws:,} designs per n for n up to {max(ns):,}",
+                 power_bytes(ns, draws), "evaluate fewer designs (--draws) or smaller n")
+    return ns, al
+
+
+def power_bytes(n_per_group: Sequence[int], draws: int) -> int:
+    """An upper estimate of the memory of :func:`power_analysis`: one row of test results a
+    design (about 1 KB) and the robust ANOVA of the largest design, whose matrices grow with
+    the square of the participants (8 n^2 bytes each, a few at once)."""
+    return 1_000 * draws * len(n_per_group) + 4 * 8 * (2 * max(n_per_group)) ** 2
 
 
 def power_analysis(pool: Pool, *, n_per_group: Sequence[int], draws: int = 1000,
@@ -412,6 +426,8 @@ def power_analysis(pool: Pool, *, n_per_group: Sequence[int], draws: int = 1000,
     when p < alpha; a design on which a test cannot be computed (or gives no p-value) is not
     significant and is counted in ``not_computed``.
     """
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise SimStudyError(f"the seed of the draws must be a whole number >= 0, got {seed!r}")
     ns, al = _check_settings(n_per_group, draws, alphas, confidence)
     sizes = pool.sizes
     rows, failures = [], {}
@@ -591,22 +607,52 @@ def _figure(result: PowerResult) -> tuple[bytes, bytes]:
     return svg.getvalue(), png.getvalue()
 
 
-def write_power(result: PowerResult, out: str | os.PathLike[str]) -> list[Path]:
+WRITER = "simstudy power"
+"""The writer of a power analysis's folder, as :mod:`hrcstats.outputs` names it."""
+
+POOL = "pool"
+"""The folder inside a power analysis's folder where ``simstudy power --preset`` sweeps its
+pool (a sweep's folder of its own, kept when the analysis is written again)."""
+
+_FILES = ("power.csv", "effects.csv", "effect_sizes.csv", "pool_tests.csv", "power_curve.svg",
+          "power_curve.png")
+
+
+def check_power_folder(out: str | os.PathLike[str],
+                       inputs: Sequence[str | os.PathLike[str]] = ()) -> Path:
+    """Refuse, before any work, an output folder that a power analysis may not write: a file,
+    a folder with entries it did not write, one of the pool's study folders or a folder
+    holding one (:func:`hrcstats.outputs.check_output_folder`); return its absolute path."""
+    with output_errors():
+        return check_output_folder(out, writer=WRITER, inputs=inputs)
+
+
+def own_power_folder(out: str | os.PathLike[str]) -> Path:
+    """Mark a new or empty power folder as the analysis's before its pool is swept into it
+    (a folder it owns already is left as it is); return its absolute path."""
+    path = check_power_folder(out)
+    if not (path / MARKER).is_file():
+        with output_errors(), replace_output(path, writer=WRITER, entries_hint=_FILES):
+            pass
+    return path
+
+
+def write_power(result: PowerResult, out: str | os.PathLike[str], *,
+                inputs: Sequence[str | os.PathLike[str]] = ()) -> list[Path]:
     """Write ``power.csv``, ``effects.csv``, ``effect_sizes.csv``, ``pool_tests.csv`` and the
-    figure ``power_curve.svg`` / ``.png`` into ``out`` (each file replaced atomically; the same
-    result gives the same bytes). Returns the paths."""
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    figure ``power_curve.svg`` / ``.png`` into ``out``, replacing the folder when complete
+    (:func:`hrcstats.outputs.replace_output`; a pool swept into ``out/pool`` is kept). The
+    same result gives the same bytes. ``inputs``: the pool's study folders, which ``out`` may
+    neither be nor hold. Returns the paths."""
+    path = check_power_folder(out, inputs)
     svg, png = _figure(result)
     files = {
         "power.csv": result.power, "effects.csv": result.effects,
         "effect_sizes.csv": result.effect_sizes, "pool_tests.csv": result.pool_tests,
     }
-    paths = []
-    for name, table in files.items():
-        write_atomic(out / name, table.to_csv(index=False, lineterminator="\n").encode())
-        paths.append(out / name)
-    for name, data in (("power_curve.svg", svg), ("power_curve.png", png)):
-        write_atomic(out / name, data)
-        paths.append(out / name)
-    return paths
+    with output_errors(), replace_output(path, writer=WRITER, inputs=inputs) as tmp:
+        for name, table in files.items():
+            write_csv(table, tmp / name, index=False)
+        for name, data in (("power_curve.svg", svg), ("power_curve.png", png)):
+            (tmp / name).write_bytes(data)
+    return [path / name for name in _FILES]

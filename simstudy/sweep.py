@@ -12,16 +12,30 @@ them, or the reason they could not be computed.
 ::
 
     OUT/
+      .hrcstats-output.json   the marker: OUT was written by simstudy sweep (hrcstats.outputs)
       sweep.toml          the grid of the last run (``simstudy sweep --grid OUT/sweep.toml``
                           repeats it)
       results.csv         one row per study and group, in the grid's order
       studies/<name>/     one study folder per task, e.g. smoke-kinematic-2p-seed0
-      studies/<name>.partial/   a study in progress (its checkpoint)
+      studies/.<name>.simstudy-summary.json   the finished study's results rows, kept
+      studies/.<name>.simstudy-partial/       a study in progress (its checkpoint)
+      .simstudy-sweep/    the studies' locks and the sweep's temporary files
 
+Owning the folder
+    ``OUT`` must be new, empty, or a folder an earlier ``simstudy sweep`` wrote (its marker
+    names the sweep and it holds nothing else); any other folder is refused before anything is
+    written, and so is a sweep while another holds ``OUT``'s lock
+    (:func:`hrcstats.outputs.output_lock`, held for the whole sweep).
 Restarting
     A study folder that holds ``study.toml`` is finished and is not simulated again; one that
-    only has a ``.partial`` folder resumes from its last checkpoint (see
-    :func:`simstudy.protocol.run_study`). Rerunning the same command after a crash, a kill or a
+    only has a checkpoint resumes from it (see :func:`simstudy.protocol.run_study`). A finished
+    folder counts only if its ``simulation.json`` records the task's preset, backend,
+    participants and seed (:func:`check_study_identity`; a folder swapped with another, or
+    renamed, is an error naming it, never a mislabelled row). Each finished study's rows are
+    kept beside it, tied to the folder's content (:func:`study_fingerprint`) and the versions
+    of simstudy and hrcstats, so that a restart reads them instead of loading the folder again
+    (:func:`kept_rows`); a folder changed since is read again. A restart that finds every
+    study finished starts no cluster. Rerunning the same command after a crash, a kill or a
     lost cluster therefore finishes the sweep, and, since every study is a function of its
     configuration and seed, writes the same ``results.csv`` byte for byte as an uninterrupted
     sweep. A grid may also grow between runs (more seeds): the finished studies are reused.
@@ -73,7 +87,9 @@ Clusters
     ``results.csv``. Raise ``distributed.scheduler.allowed-failures`` in the scheduler's dask
     configuration to allow more worker deaths per task than its default of 3. If a sweep's
     client is killed while an external cluster keeps running its tasks, a restarted sweep
-    waits for such a task (a lock per study) instead of simulating the same study twice.
+    waits for such a task (a lock per study) instead of simulating the same study twice. An
+    address that does not answer fails within :data:`CONNECT_TIMEOUT_S` seconds, before
+    anything is written.
 
 This module reads the finished study folders with :func:`hrcstats.load_study` and runs
 :func:`hrcstats.stats.mann_whitney` and :func:`hrcstats.stats.robust_mixed_anova` on them. That
@@ -86,10 +102,11 @@ hrcstats.
 
 from __future__ import annotations
 
+import hashlib
+import json
 import math
 import os
 import re
-import shutil
 import time
 import tomllib
 import uuid
@@ -106,7 +123,7 @@ import pandas as pd
 from hrcstats import HrcStatsError, load_study
 from hrcstats.measures import block_measures
 from hrcstats.stats import mann_whitney, robust_mixed_anova
-from simstudy.errors import SimStudyError
+from simstudy.errors import SimStudyError, check_memory, disk_error, output_errors
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
@@ -120,12 +137,17 @@ __all__ = [
     "StudyTask",
     "SweepGrid",
     "SweepResult",
+    "check_study_identity",
     "default_workers",
     "groups_phrase",
+    "kept_rows",
     "parse_ints",
     "run_sweep",
+    "scheduler_address",
     "study_blocks",
+    "study_fingerprint",
     "summarise_study",
+    "summary_path",
     "write_atomic",
 ]
 
@@ -156,6 +178,11 @@ _TEST_COLUMNS = (
 # The grid
 
 
+MAX_VALUES = 1_000_000
+"""Most values one option of a grid may list (``--seeds 0-99999999`` would hold 100 million
+studies)."""
+
+
 def parse_ints(text: str, what: str) -> tuple[int, ...]:
     """Parse ``"0-19"``, ``"4,8"`` or ``"0-4,10"`` into integers (ranges include both ends).
 
@@ -172,8 +199,11 @@ def parse_ints(text: str, what: str) -> tuple[int, ...]:
             lo, hi = int(m[1]), int(m[2])
             if hi < lo:
                 raise SimStudyError(f"{what}: the range {part!r} ends before it starts")
+            if len(values) + hi - lo + 1 > MAX_VALUES:
+                raise SimStudyError(f"{what} lists more than {MAX_VALUES:,} values ({text!r}); "
+                                    "give a smaller range")
             values.extend(range(lo, hi + 1))
-        elif re.fullmatch(r"\d+", part):
+        elif re.fullmatch(r"\d{1,30}", part):
             values.append(int(part))
         else:
             raise SimStudyError(f"{what} must be whole numbers >= 0 separated by commas, with "
@@ -455,12 +485,146 @@ def summarise_study(path: str | os.PathLike[str]) -> pd.DataFrame:
 
 
 # --------------------------------------------------------------------------------------------
+# A finished study: its identity, and its rows kept beside it
+
+
+SUMMARY_FORMAT = 1
+"""Version of the kept rows (``.<name>.simstudy-summary.json``); raised when their content
+changes, so that older rows are recomputed."""
+
+_IDENTITY = ("preset", "backend", "participants", "seed")
+"""What a finished study folder must record (in its ``simulation.json``) to count as a task's."""
+
+
+def _identity(task: StudyTask, cfg: StudyConfig) -> dict[str, Any]:
+    return {"preset": task.preset, "backend": task.backend, "participants": cfg.participants,
+            "seed": task.seed}
+
+
+def _describe(identity: dict[str, Any]) -> str:
+    return (f"preset {identity['preset']!r}, {identity['backend']} physics, "
+            f"{identity['participants']} participants, seed {identity['seed']}")
+
+
+def check_study_identity(folder: str | os.PathLike[str], task: StudyTask) -> None:
+    """Refuse a finished study folder that is not the study of ``task``: the preset, backend,
+    number of participants and seed that its ``simulation.json`` records must be the task's
+    (a sweep trusts the content of a folder, not its name).
+
+    Raises
+    ------
+    SimStudyError
+        The folder records another study (folders swapped or renamed), or its
+        ``simulation.json`` is missing or unreadable; the message names the folder.
+    """
+    folder = Path(folder)
+    record = folder / "simulation.json"
+    try:
+        sim = json.loads(record.read_text(encoding="utf-8"))
+        config = sim["config"]
+        found = {"preset": config["name"], "backend": config["backend"],
+                 "participants": config["participants"], "seed": sim["seed"]}
+    except FileNotFoundError:
+        raise SimStudyError(f"{folder} has no simulation.json, so it is not a study simstudy "
+                            "simulated; move it out of the sweep's studies/ folder") from None
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError):
+        raise SimStudyError(f"{folder}: its simulation.json cannot be read as simstudy writes "
+                            "it; move the folder out of the sweep's studies/ folder or delete "
+                            "it to simulate the study again") from None
+    expected = _identity(task, task.config())
+    if found != expected or not all(isinstance(found[k], type(expected[k])) for k in _IDENTITY):
+        shown = (_describe(found) if all(isinstance(v, str | int) and len(str(v)) <= 40
+                                         for v in found.values()) else "another study")
+        raise SimStudyError(f"{folder} holds the study of {shown}, not the study of its name "
+                            f"({_describe(expected)}): folders swapped or renamed? Move it out "
+                            "of the sweep's studies/ folder (or delete it to simulate it again)")
+
+
+def summary_path(folder: str | os.PathLike[str]) -> Path:
+    """Where the results rows of the study folder ``folder`` are kept:
+    ``.<name>.simstudy-summary.json`` beside it."""
+    folder = Path(folder)
+    return folder.parent / f".{folder.name}.simstudy-summary.json"
+
+
+def study_fingerprint(folder: str | os.PathLike[str]) -> str:
+    """A fingerprint of a study folder's content: the relative path, size and modification
+    time (ns) of every file, and the SHA-256 of ``study.toml`` and ``simulation.json``.
+
+    Any file written again, added, removed or renamed changes the times or the listing, and
+    the two hashed files bind the folder's identity (configuration and seed) even where a
+    copy keeps the times. Hashing every log instead would cost a read of the whole folder
+    (tens of MB for a thesis-size study) on each restart of a sweep; a file changed in place
+    with its size and time set back by hand is the one change this does not see.
+    """
+    folder = Path(folder)
+    h = hashlib.sha256()
+    for path in sorted(folder.rglob("*")):
+        st = path.lstat()
+        h.update(f"{path.relative_to(folder).as_posix()}\0{st.st_mode:o}\0{st.st_size}\0"
+                 f"{st.st_mtime_ns}\n".encode())
+    for name in ("study.toml", "simulation.json"):
+        h.update(name.encode() + b"\0" + hashlib.sha256((folder / name).read_bytes()).digest())
+    return h.hexdigest()
+
+
+def _versions() -> dict[str, Any]:
+    import hrcstats
+    import simstudy
+
+    return {"format": SUMMARY_FORMAT, "simstudy": simstudy.__version__,
+            "hrcstats": hrcstats.__version__}
+
+
+def _summarise_task(task: StudyTask, folder: Path) -> pd.DataFrame:
+    """The rows of a task's finished study (its identity checked), kept beside the folder."""
+    check_study_identity(folder, task)
+    rows = summarise_study(folder)
+    record = {**_versions(), "identity": _identity(task, task.config()),
+              "fingerprint": study_fingerprint(folder), "columns": list(rows.columns),
+              "dtypes": [str(t) for t in rows.dtypes],
+              "rows": [[None if isinstance(v, float) and math.isnan(v) else v for v in row]
+                       for row in rows.astype(object).itertuples(index=False)]}
+    write_atomic(summary_path(folder), (json.dumps(record, allow_nan=False, default=_plain)
+                                        + "\n").encode("utf-8"))
+    return rows
+
+
+def _plain(value: Any) -> Any:
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, np.floating):
+        return None if math.isnan(value) else float(value)
+    raise TypeError(f"a {type(value).__name__} cannot be kept in a summary")
+
+
+def kept_rows(folder: str | os.PathLike[str], task: StudyTask) -> pd.DataFrame | None:
+    """The results rows kept beside a finished study folder, when they are still its rows:
+    written by this simstudy and hrcstats for this task, and the folder unchanged since
+    (:func:`study_fingerprint`); ``None`` otherwise (the rows are then recomputed)."""
+    folder = Path(folder)
+    try:
+        record = json.loads(summary_path(folder).read_text(encoding="utf-8"))
+        if (not isinstance(record, dict)
+                or any(record.get(k) != v for k, v in _versions().items())
+                or record.get("identity") != _identity(task, task.config())
+                or record.get("fingerprint") != study_fingerprint(folder)):
+            return None
+        rows = pd.DataFrame(record["rows"], columns=record["columns"], dtype=object)
+        return rows.astype(dict(zip(record["columns"], record["dtypes"], strict=True)))
+    except (OSError, UnicodeDecodeError, ValueError, KeyError, TypeError):
+        return None
+
+
+# --------------------------------------------------------------------------------------------
 # The task that runs on a worker
 
 
 @contextmanager
-def _study_lock(locks: Path, name: str) -> Iterator[None]:
-    """Hold an exclusive lock for one study (released by the OS if the process dies)."""
+def _study_lock(root: Path, name: str) -> Iterator[None]:
+    """Hold an exclusive lock for one study of the sweep at ``root`` (released by the OS if
+    the process dies); a second holder waits."""
+    locks = root / _WORK / "locks"
     locks.mkdir(parents=True, exist_ok=True)
     with open(locks / f"{name}.lock", "a+b") as f:
         try:
@@ -478,16 +642,15 @@ def _study_lock(locks: Path, name: str) -> Iterator[None]:
 def _simulate(task: StudyTask, root: Path) -> tuple[str, float]:
     """Simulate one study unless it is finished (the caller holds its lock); its status
     (``skipped``, ``resumed``, ``simulated``) and the seconds spent simulating."""
-    from simstudy.protocol import run_study
+    from simstudy.protocol import checkpoint_folder, remove_checkpoint, run_study
 
     cfg = task.config()
     folder = root / "studies" / task.name
-    partial = folder.with_name(folder.name + ".partial")
     if (folder / "study.toml").is_file():
         # killed after the folder was written, before its checkpoint was removed
-        shutil.rmtree(partial, ignore_errors=True)
+        remove_checkpoint(folder)
         return "skipped", 0.0
-    status = "resumed" if partial.is_dir() else "simulated"
+    status = "resumed" if checkpoint_folder(folder).is_dir() else "simulated"
     t0 = time.perf_counter()
     run_study(cfg, folder, seed=task.seed)
     return status, time.perf_counter() - t0
@@ -503,9 +666,9 @@ def _run_task(task: StudyTask, out: str) -> dict[str, Any]:
     start = time.perf_counter()
     root = Path(out)
     try:
-        with _study_lock(root / ".locks", task.name):
+        with _study_lock(root, task.name):
             status, simulation = _simulate(task, root)
-        rows = summarise_study(root / "studies" / task.name)
+            rows = _summarise_task(task, root / "studies" / task.name)
     except (SimStudyError, HrcStatsError) as e:
         return {**_failed(_one_line(e)), "seconds": time.perf_counter() - start}
     return {"status": status, "error": "", "rows": rows, "seconds": time.perf_counter() - start,
@@ -522,8 +685,9 @@ def _run_batch(tasks: Sequence[StudyTask], out: str) -> list[dict[str, Any]]:
     own result or its own error (an unexpected error of a study then fails that study, not
     the task: dask's retries are for workers that die).
     """
+    from hrcstats.outputs import output_lock
     from simstudy.batch import BatchStudy, run_studies
-    from simstudy.protocol import check_new_study
+    from simstudy.protocol import check_new_study, checkpoint_folder
 
     root = Path(out)
     studies = root / "studies"
@@ -531,29 +695,31 @@ def _run_batch(tasks: Sequence[StudyTask], out: str) -> list[dict[str, Any]]:
     shares: dict[int, float] = {}
     with ExitStack() as locks:
         for name in sorted({t.name for t in tasks}):  # one order: no deadlock between tasks
-            locks.enter_context(_study_lock(root / ".locks", name))
+            locks.enter_context(_study_lock(root, name))
         together = []
-        for i, task in enumerate(tasks):
-            folder = studies / task.name
-            if ((folder / "study.toml").is_file()
-                    or folder.with_name(folder.name + ".partial").is_dir()):
-                continue  # alone, below
-            try:
-                check_new_study(task.config(), folder, task.seed)
-            except SimStudyError as e:
-                infos[i] = _failed(_one_line(e))
-                continue
-            together.append(i)
-        if len(together) > 1:
-            t0 = time.perf_counter()
-            try:
-                run_studies([BatchStudy(tasks[i].config(), studies / tasks[i].name,
-                                        tasks[i].seed) for i in together])
-            except Exception:  # the studies run again one by one below
-                pass
-            else:
-                for i in together:  # each study's share of the batch
-                    shares[i] = (time.perf_counter() - t0) / len(together)
+        with ExitStack() as folders:  # the study folders' own locks, while the batch runs
+            for i, task in enumerate(tasks):
+                folder = studies / task.name
+                if (folder / "study.toml").is_file() or checkpoint_folder(folder).is_dir():
+                    continue  # alone, below
+                try:
+                    with output_errors():
+                        folders.enter_context(output_lock(folder))
+                    check_new_study(task.config(), folder, task.seed)
+                except SimStudyError as e:
+                    infos[i] = _failed(_one_line(e))
+                    continue
+                together.append(i)
+            if len(together) > 1:
+                t0 = time.perf_counter()
+                try:
+                    run_studies([BatchStudy(tasks[i].config(), studies / tasks[i].name,
+                                            tasks[i].seed) for i in together])
+                except Exception:  # the studies run again one by one below
+                    pass
+                else:
+                    for i in together:  # each study's share of the batch
+                        shares[i] = (time.perf_counter() - t0) / len(together)
         for i, task in enumerate(tasks):
             if i in infos:
                 continue
@@ -565,7 +731,7 @@ def _run_batch(tasks: Sequence[StudyTask], out: str) -> list[dict[str, Any]]:
                     status, simulation = _simulate(task, root)
                     if i in together and status == "skipped":  # the batch wrote it, then failed
                         status = "simulated"
-                rows = summarise_study(studies / task.name)
+                rows = _summarise_task(task, studies / task.name)
             except (SimStudyError, HrcStatsError) as e:
                 infos[i] = _failed(_one_line(e))
             except Exception as e:
@@ -579,18 +745,21 @@ def _run_batch(tasks: Sequence[StudyTask], out: str) -> list[dict[str, Any]]:
 
 
 def _task_groups(tasks: Sequence[StudyTask], configs: Sequence[StudyConfig], k: int,
-                 studies: Path) -> list[list[int]]:
-    """The sweep's tasks as lists of grid indices: the studies still to simulate from scratch,
-    up to ``k`` of one configuration (:func:`simstudy.batch.batch_key`) per task in the grid's
-    order; every other study (finished, or a checkpoint to resume) a task of its own."""
+                 studies: Path, todo: Sequence[int] | None = None) -> list[list[int]]:
+    """The sweep's tasks as lists of grid indices (of ``todo``, default all): the studies still
+    to simulate from scratch, up to ``k`` of one configuration (:func:`simstudy.batch.batch_key`)
+    per task in the grid's order; every other study (finished, or a checkpoint to resume) a
+    task of its own."""
     from simstudy.batch import batch_key
 
     groups: list[list[int]] = []
     filling: dict[str, list[int]] = {}
-    for i, (task, cfg) in enumerate(zip(tasks, configs, strict=True)):
+    from simstudy.protocol import checkpoint_folder
+
+    for i in range(len(tasks)) if todo is None else todo:
+        task, cfg = tasks[i], configs[i]
         folder = studies / task.name
-        if k == 1 or (folder / "study.toml").is_file() or folder.with_name(
-                folder.name + ".partial").is_dir():
+        if k == 1 or (folder / "study.toml").is_file() or checkpoint_folder(folder).is_dir():
             groups.append([i])
             continue
         key = batch_key(cfg)
@@ -696,11 +865,20 @@ def _table(tasks: Sequence[StudyTask], configs: Sequence[StudyConfig],
     return table[columns]
 
 
-def write_atomic(path: Path, data: bytes) -> None:
-    """Replace ``path`` with ``data`` at once (a temporary file in the same folder, renamed)."""
-    tmp = path.with_name(f".{path.name}.{uuid.uuid4().hex}.tmp")
-    tmp.write_bytes(data)
-    os.replace(tmp, path)
+def write_atomic(path: Path, data: bytes, *, scratch: Path | None = None) -> None:
+    """Replace ``path`` with ``data`` at once: a temporary file in ``scratch`` (a folder of
+    the same disk; default ``path``'s folder) renamed over it. A disk that refuses (full,
+    read-only) is a :class:`SimStudyError` naming ``path``; the temporary file is removed."""
+    tmp = (scratch or path.parent) / f".{path.name}.{uuid.uuid4().hex}.simstudy-tmp"
+    try:
+        tmp.write_bytes(data)
+        os.replace(tmp, path)
+    except OSError as e:
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
+        raise disk_error(path, e) from None
 
 
 def _csv(table: pd.DataFrame) -> bytes:
@@ -723,7 +901,7 @@ def run_sweep(
     grid
         The studies.
     out
-        The sweep's folder (created if needed; an existing one is resumed).
+        The sweep's folder: new, empty, or one an earlier sweep wrote (which is resumed).
     scheduler
         Address of a running dask scheduler (``tcp://host:8786``); ``None`` starts a
         ``LocalCluster`` of ``workers`` processes with one thread each.
@@ -745,11 +923,10 @@ def run_sweep(
     Raises
     ------
     SimStudyError
-        Bad options, or the scheduler cannot be reached.
+        Bad options, a folder the sweep did not write, another sweep holding the folder, a
+        grid too large for the memory, or the scheduler cannot be reached (all before
+        anything is written).
     """
-    from dask import config as dask_config
-    from distributed import Client, LocalCluster, as_completed
-
     if isinstance(retries, bool) or not isinstance(retries, int) or retries < 0:
         raise SimStudyError(f"retries must be a whole number >= 0, got {retries!r}")
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
@@ -758,38 +935,171 @@ def run_sweep(
     if scheduler is not None and workers is not None:
         raise SimStudyError("--workers sizes the local cluster; with --scheduler the cluster "
                             "has the workers it was started with")
-    out = Path(out)
-    if out.exists() and not out.is_dir():
-        raise SimStudyError(f"{out} is a file; --out must name the sweep's folder")
+    address = None if scheduler is None else scheduler_address(scheduler)
+    from hrcstats.outputs import check_output_folder
+
+    with output_errors():
+        out = check_output_folder(out, writer=SWEEP_WRITER)
     tasks = grid.tasks()
     configs = [t.config() for t in tasks]
-    names = [t.name for t in tasks]
-    (out / "studies").mkdir(parents=True, exist_ok=True)
-    write_atomic(out / "sweep.toml", grid.to_toml().encode("utf-8"))
-    results_path = out / "results.csv"
-    done: dict[int, dict[str, Any]] = {}
-    write_atomic(results_path, _csv(_table(tasks, configs, done)))
+    check_sweep_memory(configs, workers or (1 if scheduler else default_workers()))
+    client = None if address is None else _connect(address)
+    try:
+        return _sweep_locked(grid, out, tasks, configs, client, workers, retries, progress)
+    finally:
+        if client is not None:
+            client.close()
+
+
+SWEEP_WRITER = "simstudy sweep"
+"""The writer of a sweep's folder, as :mod:`hrcstats.outputs` names it."""
+
+_WORK = ".simstudy-sweep"
+"""The sweep's own working folder inside ``OUT``: the studies' locks and temporary files."""
+
+_ENTRIES = ("studies", "results.csv", "sweep.toml", _WORK)
+"""What a sweep writes into its folder (listed in the folder's marker)."""
+
+CONNECT_TIMEOUT_S = 5.0
+"""Seconds to wait for a dask scheduler to answer before the sweep gives up."""
+
+_STUDY_BYTES = 8_000
+"""Memory of one grid point on the client (its task, configuration and results rows)."""
+
+
+def check_sweep_memory(configs: Sequence[StudyConfig], workers: int) -> None:
+    """Refuse a grid whose tasks, or whose largest studies run side by side on ``workers``
+    local workers, cannot fit in memory (before anything starts)."""
+    from simstudy.protocol import study_memory_bytes
+
+    check_memory(f"a sweep of {len(configs):,} studies", len(configs) * _STUDY_BYTES,
+                 "sweep fewer seeds or presets at once (a grown grid reuses the finished "
+                 "studies)")
+    largest = max(configs, key=lambda c: c.participants)
+    check_memory(f"{min(workers, len(configs))} studies of {largest.participants:,} "
+                 f"participants ({largest.name}) side by side",
+                 min(workers, len(configs)) * study_memory_bytes(largest),
+                 "simulate fewer participants per group or use fewer workers")
+
+
+def scheduler_address(text: str) -> str:
+    """The address of a dask scheduler, ``tcp://HOST:PORT`` (a bare ``HOST:PORT`` means tcp).
+
+    Raises
+    ------
+    SimStudyError
+        The text is not of that form.
+    """
+    m = re.fullmatch(r"(?:tcp://)?(\[[0-9A-Fa-f:.]+\]|[A-Za-z0-9._-]+):(\d{1,5})", text.strip())
+    if m is None or not 0 < int(m[2]) < 65536:
+        raise SimStudyError(f"--scheduler must be the address of a dask scheduler, "
+                            f"tcp://HOST:PORT (e.g. tcp://10.0.0.5:8786), got {text!r}")
+    return f"tcp://{m[1]}:{int(m[2])}"
+
+
+def _connect(address: str) -> Any:
+    """A client of the scheduler at ``address``, or a one-line error within
+    :data:`CONNECT_TIMEOUT_S` seconds (nothing is written before it)."""
+    import socket
+
+    from distributed import Client
+
+    host, port = address.removeprefix("tcp://").rsplit(":", 1)
+    try:  # a plain connection first: a refused or unroutable address fails without dask
+        socket.create_connection((host.strip("[]"), int(port)),
+                                 timeout=CONNECT_TIMEOUT_S).close()
+    except OSError as e:
+        raise SimStudyError(f"cannot connect to the dask scheduler at {address!r}: "
+                            f"{e.strerror or _one_line(e)}; start it (dask scheduler) or check "
+                            "the address") from None
+    try:
+        return Client(address, timeout=CONNECT_TIMEOUT_S)
+    except Exception:  # anything that answered but is not a dask scheduler
+        raise SimStudyError(f"cannot connect to the dask scheduler at {address!r}: what "
+                            f"answers there is not a dask scheduler (no reply within "
+                            f"{CONNECT_TIMEOUT_S:g} s); check the address") from None
+
+
+def _own_folder(out: Path) -> None:
+    """Mark a new or empty sweep folder as the sweep's (an owned one is left as it is)."""
+    from hrcstats.outputs import MARKER, replace_output
+
+    if (out / MARKER).is_file():
+        return
+    with output_errors(), replace_output(out, writer=SWEEP_WRITER, entries_hint=_ENTRIES):
+        pass
+
+
+def _sweep_locked(grid: SweepGrid, out: Path, tasks: Sequence[StudyTask],
+                  configs: Sequence[StudyConfig], client: Any, workers: int | None,
+                  retries: int, progress: Callable[[int, int, str, str], None] | None
+                  ) -> SweepResult:
+    """:func:`run_sweep` from the folder's check on: own it, lock it, take the kept rows of
+    the finished studies, run the others."""
+    from hrcstats.outputs import check_output_folder, output_lock
+
+    _own_folder(out)
+    with output_errors(), output_lock(out):
+        check_output_folder(out, writer=SWEEP_WRITER)  # still ours, now that we hold it
+        scratch = out / _WORK
+        try:
+            (out / "studies").mkdir(exist_ok=True)
+            scratch.mkdir(exist_ok=True)
+        except OSError as e:
+            raise disk_error(out, e) from None
+        write_atomic(out / "sweep.toml", grid.to_toml().encode("utf-8"), scratch=scratch)
+        names = [t.name for t in tasks]
+        done: dict[int, dict[str, Any]] = {}
+        for i, task in enumerate(tasks):
+            folder = out / "studies" / task.name
+            rows = kept_rows(folder, task) if (folder / "study.toml").is_file() else None
+            if rows is not None:
+                done[i] = {"status": "skipped", "error": "", "rows": rows, "seconds": 0.0,
+                           "simulation_seconds": 0.0, "batch_size": 1}
+        results_path = out / "results.csv"
+        write_atomic(results_path, _csv(_table(tasks, configs, done)), scratch=scratch)
+        if progress is not None:
+            progress(0, len(tasks), "", "")
+            for k, i in enumerate(sorted(done)):
+                progress(k + 1, len(tasks), names[i], "skipped")
+        todo = [i for i in range(len(tasks)) if i not in done]
+        if todo:
+            _run_tasks(tasks, configs, todo, done, out, client, workers, retries, progress,
+                       grid.studies_per_task)
+    results = _table(tasks, configs, done)
+    summary = pd.DataFrame({"study": names,
+                            "status": [done[i]["status"] for i in range(len(tasks))],
+                            "error": [done[i]["error"] for i in range(len(tasks))],
+                            "seconds": [done[i]["seconds"] for i in range(len(tasks))],
+                            "simulation_seconds": [done[i]["simulation_seconds"]
+                                                   for i in range(len(tasks))],
+                            "batch_size": [done[i]["batch_size"] for i in range(len(tasks))]})
+    failed = tuple(n for n, s in zip(names, summary["status"], strict=True) if s == "failed")
+    return SweepResult(results=results, tasks=summary, path=results_path, failed=failed)
+
+
+def _run_tasks(tasks: Sequence[StudyTask], configs: Sequence[StudyConfig], todo: list[int],
+               done: dict[int, dict[str, Any]], out: Path, client: Any, workers: int | None,
+               retries: int, progress: Callable[[int, int, str, str], None] | None,
+               studies_per_task: int) -> None:
+    """Run the studies ``todo`` on the cluster (a local one when ``client`` is None), filling
+    ``done`` and rewriting ``results.csv`` as they finish."""
+    from dask import config as dask_config
+    from distributed import Client, LocalCluster, as_completed
 
     cluster = None
     try:
-        if scheduler is None:
+        if client is None:
             with dask_config.set({"distributed.scheduler.allowed-failures": retries}):
                 cluster = LocalCluster(n_workers=workers or default_workers(),
                                        threads_per_worker=1, processes=True,
                                        dashboard_address=None, silence_logs=50)
             client = Client(cluster)
-        else:
-            try:
-                client = Client(scheduler)  # waits distributed.comm.timeouts.connect
-            except (OSError, TimeoutError, ValueError) as e:
-                raise SimStudyError(f"cannot connect to the dask scheduler at {scheduler!r}: "
-                                    f"{_one_line(e)}") from None
-        if progress is not None:
-            progress(0, len(tasks), "", "")
-        where = str(out.resolve())
+        where = str(out)
+        names = [t.name for t in tasks]
         with client:
             futures: dict[Any, list[int]] = {}
-            for group in _task_groups(tasks, configs, grid.studies_per_task, out / "studies"):
+            for group in _task_groups(tasks, configs, studies_per_task, out / "studies", todo):
                 first = tasks[group[0]]
                 future: Any
                 if len(group) == 1:
@@ -810,7 +1120,8 @@ def run_sweep(
                     infos = [future.result()] if len(group) == 1 else future.result()
                 for i, info in zip(group, infos, strict=True):
                     done[i] = info
-                write_atomic(results_path, _csv(_table(tasks, configs, done)))
+                write_atomic(out / "results.csv", _csv(_table(tasks, configs, done)),
+                             scratch=out / _WORK)
                 if progress is not None:
                     for k, (i, info) in enumerate(zip(group, infos, strict=True)):
                         progress(len(done) - len(group) + k + 1, len(tasks), names[i],
@@ -818,13 +1129,3 @@ def run_sweep(
     finally:
         if cluster is not None:
             cluster.close()
-    results = _table(tasks, configs, done)
-    summary = pd.DataFrame({"study": names,
-                            "status": [done[i]["status"] for i in range(len(tasks))],
-                            "error": [done[i]["error"] for i in range(len(tasks))],
-                            "seconds": [done[i]["seconds"] for i in range(len(tasks))],
-                            "simulation_seconds": [done[i]["simulation_seconds"]
-                                                   for i in range(len(tasks))],
-                            "batch_size": [done[i]["batch_size"] for i in range(len(tasks))]})
-    failed = tuple(n for n, s in zip(names, summary["status"], strict=True) if s == "failed")
-    return SweepResult(results=results, tasks=summary, path=results_path, failed=failed)

@@ -1,8 +1,10 @@
 """Write a simulated study as a study folder (``study.toml`` + one MCAP log per participant).
 
-The folder is built in ``<out>.tmp/`` and renamed to ``out`` only when complete, so a partial
-folder never looks like a study. Output is deterministic: log times come from the simulated
-clock (not the wall clock), keys and files are written in a fixed order, floats with ``repr``.
+The folder is built in ``.<name>.simstudy-tmp-<hex>/`` beside ``out`` (a fresh name no user's
+folder has) and renamed to ``out`` only when complete, so a partial folder never looks like a
+study; on an error the temporary folder is removed, and nothing else is. Output is
+deterministic: log times come from the simulated clock (not the wall clock), keys and files are
+written in a fixed order, floats with ``repr``.
 
 MCAP logs hold ROS 2 messages (``ros2msg`` schemas embedded in the file, CDR encoding):
 
@@ -31,6 +33,7 @@ import json
 import os
 import shutil
 import struct
+import uuid
 from collections.abc import Sequence
 from pathlib import Path
 from types import TracebackType
@@ -249,16 +252,15 @@ class StudyWriter:
     def __init__(self, out: str | os.PathLike[str], *, design: Design, title: str,
                  source: SourceKind = "mcap", header: Sequence[str] = ()) -> None:
         self.out = Path(out)
-        self.tmp = self.out.with_name(self.out.name + ".tmp")
+        self.tmp = self.out.parent / f".{self.out.name}.simstudy-tmp-{uuid.uuid4().hex}"
         self.design, self.title, self.source, self.header = design, title, source, header
         self._participants: list[Team] = []
         self._references: list[Team] = []
         self._surveys: list[Survey] = []
 
     def __enter__(self) -> StudyWriter:
-        if self.tmp.exists():
-            shutil.rmtree(self.tmp)
-        self.tmp.mkdir(parents=True)
+        self.out.parent.mkdir(parents=True, exist_ok=True)
+        self.tmp.mkdir()
         return self
 
     def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
@@ -266,10 +268,14 @@ class StudyWriter:
         if exc_type is not None:
             shutil.rmtree(self.tmp, ignore_errors=True)
             return
-        Manifest(self.design, tuple(self._participants), tuple(self._references),
-                 tuple(self._surveys), self.title, self.source).write(self.tmp,
-                                                                      header=self.header)
-        os.replace(self.tmp, self.out)
+        try:
+            Manifest(self.design, tuple(self._participants), tuple(self._references),
+                     tuple(self._surveys), self.title, self.source).write(self.tmp,
+                                                                          header=self.header)
+            os.replace(self.tmp, self.out)
+        except BaseException:
+            shutil.rmtree(self.tmp, ignore_errors=True)
+            raise
 
     # ------------------------------------------------------------------ registering
     def add_participant(self, pid: str, group: str) -> None:

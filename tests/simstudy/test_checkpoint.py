@@ -158,8 +158,3 @@ def test_a_run_refuses_a_damaged_checkpoint_in_one_line(tmp_path):
     checkpoint.write_bytes(checkpoint.read_bytes()[:-100])
     with pytest.raises(CheckpointError, match=r"checkpoint\.npz: the checkpoint is damaged"):
         run_study(cfg, tmp_path / "s", seed=4)
-    checkpoint.unlink()
-    (partial / "checkpoint.pkl").write_bytes(b"\x80\x05old")
-    with pytest.raises(Exception, match=r"checkpoint\.pkl, a pickle, which simstudy no longer "
-                                        "loads"):
-        run_study(cfg, tmp_path / "s", seed=4)

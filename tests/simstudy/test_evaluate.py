@@ -356,7 +356,7 @@ def test_bad_targets(tmp_path):
     with pytest.raises(SimStudyError, match=r"folder without study\.toml"):
         evaluate(tmp_path)
     (tmp_path / "x.npz").write_bytes(b"not a zip")
-    with pytest.raises(SimStudyError, match="not a readable simstudy policy file"):
+    with pytest.raises(SimStudyError, match="not a simstudy policy file"):
         evaluate(tmp_path / "x.npz")
     wide = Policy(((np.zeros((2, 5)), np.zeros(2)), (np.zeros((3, 2)), np.zeros(3))), "relu")
     wide.save(tmp_path / "wide.npz")

@@ -52,6 +52,7 @@ def test_progress_reports_stages_and_training_updates(tmp_path, smoke_cfg, smoke
 def test_resume_after_interruption_gives_the_same_folder(tmp_path, smoke_cfg, smoke_study):
     out = tmp_path / "study"
     partial = run_study(smoke_cfg, out, seed=7, stop_after=2)
+    assert partial == tmp_path / ".study.simstudy-partial"
     assert not out.exists() and (partial / "checkpoint.npz").is_file()
     run_study(smoke_cfg, out, seed=7)  # the same command again resumes
     assert _files(out) == _files(smoke_study)
@@ -66,7 +67,7 @@ def test_refuses_to_overwrite_and_to_mix_checkpoints(tmp_path, smoke_cfg, smoke_
         run_study(smoke_cfg, tmp_path / "file", seed=7)
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "notes.txt").write_text("x")
-    with pytest.raises(SimStudyError, match="other files in it"):
+    with pytest.raises(SimStudyError, match=r"holds entries simstudy run did not write \(notes"):
         run_study(smoke_cfg, tmp_path / "full", seed=7)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "full"]  # nothing left behind
     run_study(smoke_cfg, tmp_path / "s", seed=1, stop_after=1)

@@ -10,6 +10,7 @@ tests/hrcstats/test_robust.py). The sweeps run on a real 2-worker ``distributed.
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import threading
 import time
@@ -28,7 +29,7 @@ dask = pytest.importorskip("dask")
 distributed = pytest.importorskip("distributed")
 
 from simstudy.errors import SimStudyError  # noqa: E402
-from simstudy.protocol import PRESETS, preset, run_study  # noqa: E402
+from simstudy.protocol import PRESETS, checkpoint_folder, preset, run_study  # noqa: E402
 from simstudy.sweep import StudyTask, SweepGrid, parse_ints, run_sweep, summarise_study  # noqa: E402
 
 GRID = SweepGrid(presets=("smoke",), seeds=(0, 1, 2, 3))
@@ -211,23 +212,25 @@ def test_interrupted_sweep_resumes_to_the_same_bytes(tmp_path, cluster, uninterr
               scheduler=cluster.scheduler_address)
     third = GRID.tasks()[2]
     run_study(third.config(), out / "studies" / third.name, seed=third.seed, stop_after=1)
-    assert (out / "studies" / f"{third.name}.partial").is_dir()
+    assert checkpoint_folder(out / "studies" / third.name).is_dir()
     result = run_sweep(GRID, out, scheduler=cluster.scheduler_address)
     assert list(result.tasks["status"]) == ["skipped", "skipped", "resumed", "simulated"]
     assert (out / "results.csv").read_bytes() == (uninterrupted / "results.csv").read_bytes()
-    assert not (out / "studies" / f"{third.name}.partial").exists()
+    assert not checkpoint_folder(out / "studies" / third.name).exists()
 
 
 @pytest.mark.slow
 def test_a_failing_study_is_reported_and_the_others_go_on(tmp_path, cluster, uninterrupted):
     out = tmp_path / "sweep"
+    shutil.copytree(uninterrupted, out)  # the finished studies keep their rows
     bad = GRID.tasks()[1]
+    shutil.rmtree(out / "studies" / bad.name)
     (out / "studies" / bad.name).mkdir(parents=True)
     (out / "studies" / bad.name / "notes.txt").write_text("not a study")
     result = run_sweep(GRID, out, scheduler=cluster.scheduler_address)
     assert result.failed == (bad.name,)
     error = result.tasks.set_index("study").at[bad.name, "error"]
-    assert "folder with other files" in error and "\n" not in error
+    assert "simstudy run did not write (notes.txt)" in error and "\n" not in error
     table = _read(out / "results.csv")
     failed = table[table["study"] == bad.name]
     assert (failed["status"] == "failed").all()
@@ -253,7 +256,7 @@ def test_a_task_whose_worker_dies_is_run_again(tmp_path, cluster, uninterrupted)
         victim = None
         while victim is None and time.monotonic() < deadline:
             busy = [w for w, keys in client.processing().items() if keys]
-            if busy and any((out / "studies" / f"{t.name}.partial").exists()
+            if busy and any(checkpoint_folder(out / "studies" / t.name).exists()
                             for t in grid.tasks()):
                 victim = busy[0]
             time.sleep(0.05)
@@ -310,7 +313,7 @@ def test_task_groups_batch_only_studies_of_one_configuration_still_to_simulate(t
     studies = tmp_path / "studies"
     (studies / tasks[1].name).mkdir(parents=True)
     (studies / tasks[1].name / "study.toml").write_text("")  # finished: a task of its own
-    (studies / f"{tasks[4].name}.partial").mkdir()  # a checkpoint to resume: alone
+    checkpoint_folder(studies / tasks[4].name).mkdir()  # a checkpoint to resume: alone
     assert _task_groups(tasks, configs, 1, studies) == [[i] for i in range(12)]
     # participants differ within a preset's batch; presets never share one
     assert _task_groups(tasks, configs, 4, studies) == [
@@ -353,7 +356,7 @@ def test_a_restarted_sweep_batches_what_is_left(tmp_path, cluster, uninterrupted
     assert list(result.tasks["status"]) == ["skipped", "simulated", "failed", "simulated"]
     assert list(result.tasks["batch_size"]) == [1, 2, 1, 2]  # the bad one left the batch
     assert result.failed == (bad.name,)
-    assert "folder with other files" in tasks.at[bad.name, "error"]
+    assert "simstudy run did not write (notes.txt)" in tasks.at[bad.name, "error"]
     table, full = _read(out / "results.csv"), _read(uninterrupted / "results.csv")
     assert (table.loc[table["study"] == bad.name, "status"] == "failed").all()
     pd.testing.assert_frame_equal(table[table["study"] != bad.name].reset_index(drop=True),
