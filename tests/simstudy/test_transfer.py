@@ -335,3 +335,28 @@ def test_a_pretrained_agent_starts_with_a_fresh_temperature():
     for key in nets:
         expected = np.zeros_like(nets[key]) if key == "log_alpha" else nets[key]
         np.testing.assert_array_equal(got[key], expected, err_msg=key)
+
+
+def test_an_expert_session_short_of_demonstrations_is_played_again():
+    # smoke, kinematic, seed 0: the expert's first session wins 1 training game where the
+    # demonstrations ask for one game from each of blocks 2 and 3 (found by scanning seeds);
+    # the second session (the next random stream) gives both
+    cfg = preset("smoke", backend="kinematic")
+    kit = transfer.prepare_transfer(cfg, seed=0)
+    assert kit is not None and kit.expert_sessions is not None
+    assert [(s["session"], s["demonstration_games"], s["used"]) for s in kit.expert_sessions] \
+        == [(1, 1, False), (2, 2, True)]
+    assert len(np.unique(kit.demonstrations["game"])) == 2
+    won = {g["game"] for g in kit.expert.games[0] if g["phase"] == "train"
+           and g["outcome"] == "win"}
+    assert set(np.unique(kit.demonstrations["game"]).tolist()) <= won  # the used session's
+    again = transfer.prepare_transfer(cfg, seed=0)  # from the cache
+    assert again is not None and again.expert_sessions == kit.expert_sessions
+
+
+def test_an_expert_who_never_wins_is_a_clear_error(monkeypatch):
+    monkeypatch.setattr(transfer, "MAX_EXPERT_SESSIONS", 2)
+    cfg = preset("smoke", backend="kinematic")
+    cfg = replace(cfg, game=replace(cfg.game, max_steps=1))  # no game can be won in one step
+    with pytest.raises(transfer.NoDemonstrationsError, match="in 2 sessions .* won none"):
+        transfer.prepare_transfer(cfg, seed=1)
