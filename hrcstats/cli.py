@@ -7,7 +7,7 @@ Every command parses its options, calls one library function, and turns an
 from __future__ import annotations
 
 import sys
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 from enum import StrEnum
 from pathlib import Path
@@ -19,7 +19,7 @@ import typer
 from hrcstats import __version__
 from hrcstats.errors import HrcStatsError, StudyError
 from hrcstats.measures import DistanceNormalization, block_measures, normalized_distance
-from hrcstats.outputs import write_csv
+from hrcstats.outputs import check_output_file, write_csv
 from hrcstats.study import Study, load_study
 
 __all__ = ["app", "main"]
@@ -84,9 +84,19 @@ def _select_phase(table: pd.DataFrame, phase: Phase) -> pd.DataFrame:
     return table if phase is Phase.all else table[table["phase"] == phase.value]
 
 
-def _write_csv(table: pd.DataFrame, out: Path | None) -> None:
+def _study_inputs(study: Study) -> list[Path]:
+    """What the table commands read: ``study.toml``, the teams' logs, the survey exports."""
+    teams = (*study.participants, *study.references)
+    return [study.root / "study.toml", *(team.source for team in teams),
+            *(Path(str(entry["file"])) for entry in study.surveys)]
+
+
+def _write_csv(table: pd.DataFrame, out: Path | None, inputs: Sequence[Path] = ()) -> None:
     """The table as spreadsheet-safe CSV (:func:`hrcstats.outputs.write_csv`) on standard
-    output or, written completely or not at all, in the file ``out``."""
+    output or, written completely or not at all, in the file ``out`` (never one of
+    ``inputs``)."""
+    if out is not None:
+        check_output_file(out, inputs=inputs)
     write_csv(table, sys.stdout if out is None else out, index=False, float_format="%.10g")
     if out is not None:
         typer.echo(f"wrote {out} ({len(table)} rows)", err=True)
@@ -105,7 +115,8 @@ def _table_command(build: Callable[[pd.DataFrame], pd.DataFrame], study: Path, p
                    normalize: Normalization, out: Path | None) -> None:
     with _user_errors():
         # the questionnaires are not read: a bad survey export does not stop the game tables
-        _write_csv(build(_games(load_study(study, surveys="lazy"), phase, normalize)), out)
+        loaded = load_study(study, surveys="lazy")
+        _write_csv(build(_games(loaded, phase, normalize)), out, _study_inputs(loaded))
 
 
 @app.command()

@@ -226,7 +226,8 @@ def check_output_file(path: StrPath, *, inputs: Sequence[StrPath] = ()) -> Path:
     path
         The output file.
     inputs
-        Files the command reads; ``path`` may not be one of them.
+        Files and folders the command reads; ``path`` may be neither one of them nor inside
+        one of the folders.
 
     Returns
     -------
@@ -236,7 +237,7 @@ def check_output_file(path: StrPath, *, inputs: Sequence[StrPath] = ()) -> Path:
     Raises
     ------
     OutputError
-        ``path`` is a folder, a broken symbolic link or one of ``inputs``.
+        ``path`` is a folder, a broken symbolic link, one of ``inputs`` or inside one.
 
     Examples
     --------
@@ -256,8 +257,10 @@ def check_output_file(path: StrPath, *, inputs: Sequence[StrPath] = ()) -> Path:
                           "choose another file")
     resolved = file.resolve()
     for item in inputs:
-        if Path(item).expanduser().resolve() == resolved:
-            raise OutputError(f"the output file {file} is an input of the command; writing it "
+        source = Path(item).expanduser().resolve()
+        if source == resolved or source in resolved.parents:
+            what = "an input" if source == resolved else f"inside the input {source}"
+            raise OutputError(f"the output file {file} is {what} of the command; writing it "
                               "would replace the input. Choose another file")
     return file
 

@@ -330,3 +330,24 @@ def test_flipped_byte_in_the_mcap_summary_is_an_error_naming_the_file(tmp_path):
     assert accepted == []
     path.write_bytes(bytes(data))
     assert len(read_mcap_log(path).phases["test"].games) == 2
+
+
+@pytest.mark.parametrize(("dialect", "lost"), [("qualtrics", 2), ("qualtrics-legacy", 1)])
+def test_forcing_a_dialect_with_more_header_rows_loses_no_participant(export, dialect, lost):
+    """Found by test_fuzz_cli: --dialect qualtrics on a one-header export took the first two
+    participants for header rows and scored the rest (exit 0)."""
+    result = _score(export, "--dialect", dialect)
+    assert result.exit_code == 1
+    assert (f"error: joc.csv does not look like a {dialect} export: read as one, its first "
+            f"{lost} data row(s) would be taken for the") in result.output
+
+
+@pytest.mark.parametrize("target", ["study.toml", "games_info/{run}/data/test_data.csv"])
+def test_table_commands_do_not_overwrite_their_inputs(study, target):
+    run = Manifest.read(study).participants[0].path.removeprefix("games_info/")
+    path = study / target.format(run=run)
+    before = path.read_bytes()
+    result = runner.invoke(app, ["games", str(study), "--out", str(path)])
+    assert result.exit_code == 1
+    assert "of the command; writing it would replace the input" in result.output
+    assert path.read_bytes() == before

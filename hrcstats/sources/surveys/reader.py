@@ -255,9 +255,18 @@ def read_survey(
     headers = _header_texts(raw.rows[0])
     while raw.is_xlsx and headers and headers[-1].strip() == "":
         headers.pop()  # a sheet's used range can extend past the last headed column
-    spec = _choose(detect_dialect(Preview.of(headers, raw.rows)), requested, path.name,
-                   raw.notes)
+    preview = Preview.of(headers, raw.rows)
+    found = detect_dialect(preview)
+    spec = _choose(found, requested, path.name, raw.notes)
     header = spec.headers(headers, raw.rows)
+    extra = header.count - found.headers(headers, raw.rows).count
+    if spec is not found and extra > 0 and not spec.detect(preview):
+        raise DataError(
+            f"{path.name} does not look like a {spec.name} export: read as one, its first "
+            f"{extra} data row(s) would be taken for the {header.count} header rows of "
+            f"{spec.name} and lost; leave the dialect to detection (auto) or choose the tool "
+            "the file comes from"
+        )
     columns = _unique_headers(header.names)
     kept, kept_rows = _body(raw, header.count, len(columns), path.name)
     return SurveyTable(
