@@ -308,7 +308,7 @@ def prepare_transfer(cfg: StudyConfig, seed: int,
                 progress(f"pre-training the {cond.name} agent on the demonstrations", 0, 1)
             assert kit.demonstrations is not None
             nets, stats = _pretrain(cfg, cond, seed, kit.demonstrations, kit.initialised)
-            _save_atomically(pre, lambda tmp, n=nets, st=stats: _save_pretrained(n, st, tmp))
+            _save_atomically(pre, functools.partial(_save_pretrained, nets, stats))
         kit.pretrained[cond.name], kit.pretraining[cond.name] = nets, stats
     return kit
 
@@ -430,6 +430,7 @@ def _save_kit(kit: TransferKit, tmp: Path) -> None:
 
 
 def _save_pretrained(nets: dict[str, np.ndarray], stats: dict[str, float], tmp: Path) -> None:
+    """Write a pre-training's cache entry into ``tmp``."""
     save_npz(tmp / "networks.npz", nets)
     (tmp / "stats.json").write_text(json.dumps(stats, sort_keys=True), encoding="utf-8")
 

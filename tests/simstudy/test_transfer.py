@@ -358,5 +358,5 @@ def test_an_expert_who_never_wins_is_a_clear_error(monkeypatch):
     monkeypatch.setattr(transfer, "MAX_EXPERT_SESSIONS", 2)
     cfg = preset("smoke", backend="kinematic")
     cfg = replace(cfg, game=replace(cfg.game, max_steps=1))  # no game can be won in one step
-    with pytest.raises(transfer.NoDemonstrationsError, match="in 2 sessions .* won none"):
+    with pytest.raises(transfer.NoDemonstrationsError, match=r"in 2 sessions .* won none"):
         transfer.prepare_transfer(cfg, seed=1)
