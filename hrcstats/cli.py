@@ -176,12 +176,14 @@ def report(
     out: Annotated[
         Path | None,
         typer.Option("--out", "-o", help="Output folder (default STUDY/report). An earlier "
-                     "report there is replaced only when the new one is complete."),
+                     "report there is replaced only when the new one is complete; a folder "
+                     "holding anything else (or the study itself) is refused."),
     ] = None,
     kind: Annotated[
         str,
         typer.Option(help="Report kind: thesis (all of the results chapter), summary, or the "
-                     "folder of your own kind (a report.toml and templates)."),
+                     "path of a folder of your own (a report.toml and templates), such as "
+                     "./our_kind; a bare name is always a built-in kind."),
     ] = "thesis",
     compare: Annotated[
         Path | None,

@@ -11,9 +11,22 @@ report folder atomically.
 """
 
 from hrcstats.report.context import build_context
-from hrcstats.report.kinds import SECTION_IDS, KindError, ReportKind, available_kinds, load_kind
+from hrcstats.report.kinds import (
+    SECTION_IDS,
+    KindError,
+    ReportKind,
+    available_kinds,
+    check_kind_for_study,
+    load_kind,
+)
 from hrcstats.report.options import OptionError
-from hrcstats.report.render import ReportError, build_report, render_report, write_report
+from hrcstats.report.render import (
+    ReportError,
+    TemplateSandbox,
+    build_report,
+    render_report,
+    write_report,
+)
 from hrcstats.report.views import Cell, FigureView, ReportContext, Section, TableView
 
 __all__ = [
@@ -27,9 +40,11 @@ __all__ = [
     "ReportKind",
     "Section",
     "TableView",
+    "TemplateSandbox",
     "available_kinds",
     "build_context",
     "build_report",
+    "check_kind_for_study",
     "load_kind",
     "render_report",
     "write_report",

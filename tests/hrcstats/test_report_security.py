@@ -4,6 +4,7 @@ report.toml's values are checked (each test failed on the code before the fix)."
 
 from __future__ import annotations
 
+import errno
 import os
 import re
 import shutil
@@ -324,3 +325,22 @@ def test_cell_m_too_small_for_memory_is_refused_naming_the_size(study, tmp_path)
                               "1e-07 needs a grid of 1,820,000 x 1,810,000 = "
                               "3,294,200,000,000 cells (24.0 TiB for its counts alone)")
     assert "choose cell_m >= 0.00036 m" in message
+
+
+@pytest.mark.parametrize(("code", "words"), [(errno.EROFS, "the disk is read-only"),
+                                             (errno.ENOSPC, "the disk is full"),
+                                             (errno.EACCES, "permission denied")])
+def test_report_on_a_read_only_or_full_disk_is_a_one_line_error(study, tmp_path, monkeypatch,
+                                                               code, words):
+    """Before: OSError 30 and 28 were tracebacks."""
+    import hrcstats.report.render as render
+
+    def refuse(*args, **kwargs):
+        raise OSError(code, os.strerror(code))
+
+    monkeypatch.setattr(render, "_write_csv", refuse)
+    out = tmp_path / "r"
+    result = runner.invoke(app, ["report", str(study), "--kind", "summary", "--out", str(out)])
+    assert result.exit_code == 1
+    assert result.output.strip().splitlines()[-1].startswith(f"error: cannot write {out}: {words}")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["study"]
