@@ -6,10 +6,9 @@ write output folders or CSV tables use :mod:`hrcstats.outputs` (folders owned by
 spreadsheet-safe CSV).
 """
 
+from hrcstats._version import __version__
 from hrcstats.errors import DataError, DesignError, HrcStatsError, OutputError, StudyError
 from hrcstats.study import Design, Participant, Study, load_study
-
-__version__ = "0.1.0"
 
 __all__ = [
     "DataError",

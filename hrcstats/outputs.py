@@ -43,7 +43,7 @@ from typing import Any
 
 import pandas as pd
 
-from hrcstats import __version__
+from hrcstats._version import __version__
 from hrcstats.errors import OutputError
 
 __all__ = [
