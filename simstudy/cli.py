@@ -388,6 +388,7 @@ def _power(out: Path, n: str, preset: str | None, per_group: int | None, seeds: 
     from simstudy.power import (
         POOL,
         check_power_folder,
+        check_power_settings,
         own_power_folder,
         pool_from_studies,
         power_analysis,
@@ -403,14 +404,13 @@ def _power(out: Path, n: str, preset: str | None, per_group: int | None, seeds: 
                             "study folders)")
     if seed < 0:
         raise SimStudyError(f"--seed must be a whole number >= 0, got {seed}")
-    if draws < 1:
-        raise SimStudyError(f"--draws must be a whole number >= 1, got {draws}")
     _cap("--draws", draws, MAX_DRAWS, "each design runs the robust ANOVA, about 10 ms: "
          f"{MAX_DRAWS:,} designs take about 20 minutes per n", allow_large)
     for size in ns:
         _cap("--n", size, MAX_N, "the robust ANOVA's matrices grow with the square of the "
              "designs' participants, and a pool is rarely larger than a few hundred",
              allow_large)
+    check_power_settings(ns, draws, alphas)
     inputs = list(pool_from or ())
     check_power_folder(out, inputs)  # before any work
     start = time.perf_counter()

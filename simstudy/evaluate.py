@@ -221,7 +221,7 @@ class _Agent:
 
 
 # ---------------------------------------------------------------------------- targets
-_SAFE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,99}")
+_SAFE_ID = re.compile(r"[A-Za-z0-9][A-Za-z0-9._-]{0,63}")
 """A participant id that may name its policy file ``policies/<id>.npz``."""
 
 

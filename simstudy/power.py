@@ -76,6 +76,7 @@ __all__ = [
     "Pool",
     "PowerResult",
     "check_power_folder",
+    "check_power_settings",
     "clopper_pearson",
     "own_power_folder",
     "plot_effect_sizes",
@@ -360,8 +361,11 @@ def _tests(groups: tuple[str, str], score: tuple[np.ndarray, np.ndarray],
     return row, ""
 
 
-def _check_settings(n_per_group: Sequence[int], draws: int, alphas: Sequence[float],
-                    confidence: float) -> tuple[tuple[int, ...], tuple[float, ...]]:
+def check_power_settings(n_per_group: Sequence[int], draws: int, alphas: Sequence[float],
+                         confidence: float = 0.95
+                         ) -> tuple[tuple[int, ...], tuple[float, ...]]:
+    """Refuse settings :func:`power_analysis` cannot use (before any work, memory included);
+    return the group sizes and significance levels."""
     ns = tuple(n_per_group)
     if not ns or any(isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 2
                      for n in ns):
@@ -428,7 +432,7 @@ def power_analysis(pool: Pool, *, n_per_group: Sequence[int], draws: int = 1000,
     """
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise SimStudyError(f"the seed of the draws must be a whole number >= 0, got {seed!r}")
-    ns, al = _check_settings(n_per_group, draws, alphas, confidence)
+    ns, al = check_power_settings(n_per_group, draws, alphas, confidence)
     sizes = pool.sizes
     rows, failures = [], {}
     for n in ns:

@@ -112,3 +112,193 @@ def test_a_valid_policy_still_loads(tmp_path):
     policy = Policy.load(tmp_path / "p.npz")
     assert [w.shape for w, _ in policy.layers] == [(8, 4), (3, 8)]
     assert policy.probabilities(np.zeros((1, 4))).sum() == pytest.approx(1.0)
+
+
+# ---------------------------------------------------------------------------------- helpers
+torch = pytest.importorskip("torch")
+
+from typer.testing import CliRunner  # noqa: E402
+
+from simstudy.checkpoint import CheckpointError  # noqa: E402
+from simstudy.cli import app  # noqa: E402
+from simstudy.evaluate import evaluate  # noqa: E402
+from simstudy.protocol import checkpoint_folder, preset, run_study  # noqa: E402
+
+SMOKE = ["--preset", "smoke", "--backend", "kinematic"]
+
+
+def _one_line_error(result, *parts: str) -> str:
+    assert result.exit_code == 1, result.output
+    assert result.exception is None or isinstance(result.exception, SystemExit), result.output
+    lines = [line for line in result.output.strip().splitlines() if "━" not in line]
+    assert len(lines) == 1 and lines[0].startswith("error: "), result.output
+    for part in parts:
+        assert part in lines[0], result.output
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def smoke_study(tmp_path_factory) -> Path:
+    return run_study(preset("smoke", backend="kinematic"),
+                     tmp_path_factory.mktemp("smoke") / "study", seed=4)
+
+
+# ------------------------------------------------------------------------------ checkpoints
+def _rewrite(checkpoint: Path, change) -> None:
+    """Rewrite a checkpoint's members through ``change(doc, arrays)``: a hand-made file whose
+    every CRC is valid."""
+    with zipfile.ZipFile(checkpoint) as z:
+        doc = json.loads(z.read("state.json"))
+        arrays = {n: z.read(n) for n in z.namelist() if n != "state.json"}
+    change(doc, arrays)
+    with zipfile.ZipFile(checkpoint, "w") as z:
+        z.writestr("state.json", json.dumps(doc))
+        for name, data in arrays.items():
+            z.writestr(name, data)
+
+
+def _npy(array: np.ndarray) -> bytes:
+    buf = io.BytesIO()
+    np.lib.format.write_array(buf, array)
+    return buf.getvalue()
+
+
+@pytest.fixture(scope="module")
+def checkpoint_bytes(tmp_path_factory) -> bytes:
+    out = tmp_path_factory.mktemp("ck") / "s"
+    partial = run_study(preset("smoke", backend="kinematic"), out, seed=6, stop_after=1)
+    return (partial / "checkpoint.npz").read_bytes()
+
+
+def _resume_refused(tmp_path: Path, data: bytes, change, *parts: str) -> None:
+    out = tmp_path / "s"
+    checkpoint = checkpoint_folder(out) / "checkpoint.npz"
+    checkpoint.parent.mkdir(parents=True)
+    checkpoint.write_bytes(data)
+    _rewrite(checkpoint, change)
+    with pytest.raises(CheckpointError) as info:
+        run_study(preset("smoke", backend="kinematic"), out, seed=6)
+    text = str(info.value)
+    assert text.startswith(f"{checkpoint}: the checkpoint does not fit this configuration (")
+    for part in parts:
+        assert part in text, text
+    assert not out.exists()  # no truncated study written
+
+
+def test_a_checkpoint_at_a_stage_the_protocol_does_not_have_is_refused(tmp_path,
+                                                                        checkpoint_bytes):
+    def stage_999(doc, arrays):
+        doc["meta"]["stage"] = doc["state"]["stage"] = 999
+
+    _resume_refused(tmp_path, checkpoint_bytes, stage_999,
+                    "stage 999; this configuration has stages 1 to 3")
+
+
+def test_a_checkpoint_with_a_mis_shaped_array_is_refused(tmp_path, checkpoint_bytes):
+    def short_clock(doc, arrays):
+        arrays[f"arrays/{doc['state']['clock']['__array__']}.npy"] = _npy(np.zeros(3))
+
+    _resume_refused(tmp_path, checkpoint_bytes, short_clock,
+                    "state.clock has shape (3,), this configuration (4,)")
+
+
+def test_a_checkpoint_whose_records_skip_a_stage_is_refused(tmp_path, checkpoint_bytes):
+    def two_stages(doc, arrays):
+        doc["meta"]["stage"] = doc["state"]["stage"] = 2  # the games of stage 2 are missing
+
+    _resume_refused(tmp_path, checkpoint_bytes, two_stages, "test games at stage 2")
+
+
+# ------------------------------------------------------------------- evaluate's inputs
+def _copy_with_game(study: Path, folder: Path, **game) -> Path:
+    import shutil
+
+    shutil.copytree(study, folder)
+    sim = json.loads((folder / "simulation.json").read_text())
+    sim["config"]["game"].update(game)
+    (folder / "simulation.json").write_text(json.dumps(sim))
+    return folder
+
+
+@pytest.mark.parametrize(("game", "message"), [
+    ({"max_velocity": "0.2"}, "game setting max_velocity must be a finite number, got '0.2'"),
+    ({"x_range": [-0.174, -0.356]}, "x_range must be (low, high) with low < high"),
+    ({"goal": [0.9, 0.251]}, "the goal (0.9, 0.251) lies outside the box"),
+])
+def test_evaluate_refuses_a_game_that_cannot_be_played(tmp_path, smoke_study, game, message):
+    folder = _copy_with_game(smoke_study, tmp_path / "s", **game)
+    with pytest.raises(SimStudyError) as info:
+        evaluate(folder, episodes=2, noise_cm=(1.0,))
+    text = str(info.value)
+    assert text.startswith(f"{folder / 'simulation.json'}: ") and message in text, text
+
+
+def test_evaluate_refuses_noise_that_leaves_the_workspace(tmp_path):
+    save_npz(tmp_path / "p.npz", _policy_arrays())
+    with pytest.raises(SimStudyError, match=r"noise of 1000 cm is more than half the workspace "
+                       r"\(9\.\d cm\)"):
+        evaluate(tmp_path / "p.npz", episodes=2, noise_cm=(1.0, 1000.0))
+
+
+def test_evaluate_never_loads_a_policy_from_outside_the_study(tmp_path, smoke_study):
+    import shutil
+
+    folder = tmp_path / "a" / "b" / "study"
+    shutil.copytree(smoke_study, folder)
+    toml = (folder / "study.toml").read_text()
+    (folder / "study.toml").write_text(toml.replace('id = "S01"', 'id = "../../pol/nan"'))
+    (tmp_path / "a" / "b" / "pol").mkdir()
+    save_npz(tmp_path / "a" / "b" / "pol" / "nan.npz", _policy_arrays())  # a playable policy
+    with pytest.raises(SimStudyError, match=r"id '\.\./\.\./pol/nan'"):
+        evaluate(folder, episodes=2, noise_cm=(1.0,))
+    # a policy file that links out of the study
+    (folder / "study.toml").write_text(toml)
+    (folder / "policies" / "S01.npz").unlink()
+    (folder / "policies" / "S01.npz").symlink_to(tmp_path / "a" / "b" / "pol" / "nan.npz")
+    with pytest.raises(SimStudyError, match="points outside the study folder"):
+        evaluate(folder, episodes=2, noise_cm=(1.0,))
+
+
+# ---------------------------------------------------------------------- the CLI's bounds
+@pytest.mark.parametrize(("args", "message"), [
+    (["run", *SMOKE, "--participants", "100000000"],
+     "--participants 100,000,000 is above the cap of 1,000"),
+    (["run", *SMOKE, "--participants", "100000000", "--allow-large"], "of memory, more than"),
+    (["run", *SMOKE, "--seed", "-1"], "--seed must be a whole number from 0"),
+    (["sweep", "--preset", "smoke", "--per-group", "100000000"],
+     "--per-group 100,000,000 is above the cap of 500"),
+    (["sweep", "--preset", "smoke", "--seeds", "0-99999999"],
+     "--seeds lists more than 1,000,000 values"),
+    (["sweep", "--preset", "smoke", "--per-group", "100000000", "--allow-large"],
+     "of memory, more than"),
+    (["sweep", "--preset", "smoke", "--seeds", "0-20000"],
+     "number of studies 20,001 is above the cap of 10,000"),
+    (["power", "--preset", "smoke", "--groups", "NoTL,LfD", "--n", "100000"],
+     "--n 100,000 is above the cap of 1,000"),
+    (["power", "--preset", "smoke", "--groups", "NoTL,LfD", "--n", "4", "--draws",
+      "100000000"], "--draws 100,000,000 is above the cap of 100,000"),
+    (["power", "--preset", "smoke", "--groups", "NoTL,LfD", "--n", "4", "--seed", "-1"],
+     "--seed must be a whole number >= 0"),
+])
+def test_sizes_beyond_the_caps_are_refused_before_any_work(tmp_path, args, message):
+    _one_line_error(CliRunner().invoke(app, [*args, "--out", str(tmp_path / "x")]), message)
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_episodes_beyond_the_cap_and_beyond_memory(tmp_path):
+    save_npz(tmp_path / "p.npz", _policy_arrays())
+    args = ["evaluate", str(tmp_path / "p.npz"), "--episodes", "100000000", "--out",
+            str(tmp_path / "e")]
+    _one_line_error(CliRunner().invoke(app, args),
+                    "--episodes 100,000,000 is above the cap of 10,000")
+    _one_line_error(CliRunner().invoke(app, [*args, "--allow-large"]), "of memory, more than")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["p.npz"]
+
+
+def test_draws_and_n_beyond_memory_are_refused_before_drawing(smoke_study, tmp_path):
+    base = ["power", "--pool-from", str(smoke_study), "--groups", "NoTL,LfD", "--allow-large",
+            "--out", str(tmp_path / "p")]
+    _one_line_error(CliRunner().invoke(app, [*base, "--n", "100000"]), "of memory, more than")
+    _one_line_error(CliRunner().invoke(app, [*base, "--n", "4", "--draws", "100000000000"]),
+                    "of memory, more than")
+    assert list(tmp_path.iterdir()) == []
