@@ -432,17 +432,18 @@ def check_game(game: GameConfig) -> None:
             if (not isinstance(value, tuple) or len(value) != len(default)
                     or not all(_is_number(v) for v in value)):
                 raise SimStudyError(f"game setting {f.name} must be {len(default)} finite "
-                                    f"numbers, got {value!r}")
+                                    f"numbers, got {_shown(value)}")
         elif isinstance(default, str):
             if value not in get_args(StartMode):
                 raise SimStudyError(f"game setting {f.name} must be one of "
-                                    f"{list(get_args(StartMode))}, got {value!r}")
+                                    f"{list(get_args(StartMode))}, got {_shown(value)}")
         elif isinstance(default, int):
             if isinstance(value, bool) or not isinstance(value, int):
                 raise SimStudyError(f"game setting {f.name} must be a whole number, got "
-                                    f"{value!r}")
+                                    f"{_shown(value)}")
         elif not _is_number(value):
-            raise SimStudyError(f"game setting {f.name} must be a finite number, got {value!r}")
+            raise SimStudyError(f"game setting {f.name} must be a finite number, got "
+                                f"{_shown(value)}")
         if f.name in _POSITIVE_GAME and value <= 0:
             raise SimStudyError(f"game setting {f.name} must be > 0, got {value!r}")
         if (f.name not in ("z", "win_reward", "step_reward") and not isinstance(default, tuple)
@@ -467,6 +468,13 @@ def check_game(game: GameConfig) -> None:
             raise SimStudyError(f"the starts {game.start_offset} m either side of the goal "
                                 f"{game.goal!r} leave the box ({name} {getattr(game, name)!r}); "
                                 "lower start_offset or widen the box")
+
+
+def _shown(value: Any) -> str:
+    """``value`` for a message: its repr when short, else only its type (a setting read from
+    a file is never quoted at length)."""
+    text = repr(value)
+    return text if len(text) <= 40 else f"a {type(value).__name__}"
 
 
 def _is_number(value: Any) -> bool:

@@ -93,10 +93,8 @@ class Policy:
             raise SimStudyError(f"{path}: the policy's meta is not a table of settings; "
                                 f"{_EXPECTED}")
         if header.get("format") != POLICY_FORMAT:
-            found = header.get("format")
-            shown = repr(found) if isinstance(found, str) and len(found) <= 40 else "another"
-            raise SimStudyError(f"{path}: policy format {shown}; this simstudy reads "
-                                f"{POLICY_FORMAT!r}")
+            raise SimStudyError(f"{path}: the policy's format is not {POLICY_FORMAT!r}, the one "
+                                "this simstudy reads")
         n_layers = sum(1 for k in arrays if k.startswith("w"))
         if n_layers == 0 or set(arrays) != {f"{c}{i}" for i in range(n_layers) for c in "wb"}:
             raise SimStudyError(f"{path}: the policy's arrays are not w0, b0, w1, b1, ...; "

@@ -309,7 +309,7 @@ def _fits(value: Any, ref: Any, where: str) -> None:
         return  # filled while the run plays (imitation statistics, optimiser states, records)
     if isinstance(ref, np.ndarray | torch.Tensor):
         if type(value) is not type(ref) or value.dtype != ref.dtype or value.ndim != ref.ndim:
-            raise _Misfit(f"{where} is not a {ref.dtype} array of {ref.ndim} dimensions")
+            raise _Misfit(f"{where} is not a {ref.ndim}-dimensional array of {ref.dtype}")
         free = {1} if ".buffer." in f"{where}." or ".demos." in f"{where}." else set()
         if any(a != b for k, (a, b) in enumerate(zip(value.shape, ref.shape, strict=True))
                if k not in free):

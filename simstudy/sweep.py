@@ -548,8 +548,9 @@ def summary_path(folder: str | os.PathLike[str]) -> Path:
 
 
 def study_fingerprint(folder: str | os.PathLike[str]) -> str:
-    """A fingerprint of a study folder's content: the relative path, size and modification
-    time (ns) of every file, and the SHA-256 of ``study.toml`` and ``simulation.json``.
+    """A fingerprint of a study folder's content: the relative path of every entry, the mode,
+    size and modification time (ns) of every file, and the SHA-256 of ``study.toml`` and
+    ``simulation.json``.
 
     Any file written again, added, removed or renamed changes the times or the listing, and
     the two hashed files bind the folder's identity (configuration and seed) even where a
@@ -560,9 +561,12 @@ def study_fingerprint(folder: str | os.PathLike[str]) -> str:
     folder = Path(folder)
     h = hashlib.sha256()
     for path in sorted(folder.rglob("*")):
+        name = path.relative_to(folder).as_posix()
+        if path.is_dir() and not path.is_symlink():
+            h.update(f"{name}/\n".encode())
+            continue
         st = path.lstat()
-        h.update(f"{path.relative_to(folder).as_posix()}\0{st.st_mode:o}\0{st.st_size}\0"
-                 f"{st.st_mtime_ns}\n".encode())
+        h.update(f"{name}\0{st.st_mode:o}\0{st.st_size}\0{st.st_mtime_ns}\n".encode())
     for name in ("study.toml", "simulation.json"):
         h.update(name.encode() + b"\0" + hashlib.sha256((folder / name).read_bytes()).digest())
     return h.hexdigest()

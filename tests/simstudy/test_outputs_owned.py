@@ -188,7 +188,10 @@ def test_two_runs_on_one_folder_the_second_fails_at_once_and_kill_resumes(tmp_pa
                            text=True, timeout=300)
     assert again.returncode == 0, again.stderr
     assert _files(out) == expected
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["a", "b"]
+    # beside the folders only the killed run's lock file, unlocked (hrcstats.outputs keeps a
+    # lock file that a process it did not create it in has locked)
+    assert sorted(p.name for p in tmp_path.iterdir()) in (["a", "b"],
+                                                          [".b.hrcstats-lock", "a", "b"])
 
 
 # -------------------------------------------------------------------------- simstudy evaluate

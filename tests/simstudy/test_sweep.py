@@ -398,3 +398,69 @@ def test_sweep_command_checks_studies_per_task(tmp_path):
     assert SweepGrid.from_toml(grid).studies_per_task == 3
     help_text = CliRunner().invoke(app, ["sweep", "--help"]).output
     assert "--studies-per-task" in help_text
+
+
+# ------------------------------------------------------- content, not names; kept rows
+def _copy(uninterrupted: Path, out: Path) -> Path:
+    """A copy of the finished sweep (file times kept, as a restart finds them)."""
+    return Path(shutil.copytree(uninterrupted, out, symlinks=True))
+
+
+@pytest.mark.slow
+def test_a_restarted_finished_sweep_reads_the_kept_rows_without_a_cluster(
+        tmp_path, monkeypatch, uninterrupted):
+    import simstudy.sweep
+
+    out = _copy(uninterrupted, tmp_path / "sweep")
+
+    def no(*args, **kwargs):
+        raise AssertionError("a finished study was loaded again, or a cluster started")
+
+    monkeypatch.setattr(simstudy.sweep, "summarise_study", no)
+    monkeypatch.setattr(distributed, "LocalCluster", no)
+    result = run_sweep(GRID, out, workers=1)
+    assert list(result.tasks["status"]) == ["skipped"] * len(GRID.tasks())
+    assert (out / "results.csv").read_bytes() == (uninterrupted / "results.csv").read_bytes()
+
+
+@pytest.mark.slow
+def test_a_study_changed_since_its_rows_were_kept_is_read_again(tmp_path, cluster,
+                                                                uninterrupted):
+    from simstudy.sweep import kept_rows
+
+    out = _copy(uninterrupted, tmp_path / "sweep")
+    task = GRID.tasks()[1]
+    folder = out / "studies" / task.name
+    toml = (folder / "study.toml").read_text()
+    moved = toml.replace('id = "S01"\ngroup = "NoTL"', 'id = "S01"\ngroup = "LfD"')
+    assert moved != toml
+    (folder / "study.toml").write_text(moved)  # S01 now counts in the LfD group
+    assert kept_rows(folder, task) is None
+    run_sweep(GRID, out, scheduler=cluster.scheduler_address)
+    table, full = _read(out / "results.csv"), _read(uninterrupted / "results.csv")
+    mine = table[table["study"] == task.name].reset_index(drop=True)
+    fresh = summarise_study(folder)
+    pd.testing.assert_frame_equal(mine[fresh.columns], fresh, check_dtype=False)
+    assert list(mine["n"]) != list(full.loc[full["study"] == task.name, "n"])
+    pd.testing.assert_frame_equal(table[table["study"] != task.name].reset_index(drop=True),
+                                  full[full["study"] != task.name].reset_index(drop=True))
+    pd.testing.assert_frame_equal(kept_rows(folder, task), fresh)  # the new rows are kept
+
+
+@pytest.mark.slow
+def test_swapped_study_folders_are_errors_naming_them_not_mislabelled_rows(
+        tmp_path, cluster, uninterrupted):
+    out = _copy(uninterrupted, tmp_path / "sweep")
+    a, b = (out / "studies" / t.name for t in GRID.tasks()[:2])
+    a.rename(out / "studies" / "x")
+    b.rename(a)
+    (out / "studies" / "x").rename(b)
+    result = run_sweep(GRID, out, scheduler=cluster.scheduler_address)
+    assert result.failed == (a.name, b.name)
+    errors = result.tasks.set_index("study")["error"]
+    assert errors[a.name].startswith(
+        f"{a} holds the study of preset 'smoke', kinematic physics, 4 participants, seed 1, "
+        "not the study of its name (preset 'smoke', kinematic physics, 4 participants, seed 0)")
+    assert f"{b} holds the study of " in errors[b.name] and "seed 0, not" in errors[b.name]
+    table = _read(out / "results.csv")
+    assert (table.loc[table["study"].isin([a.name, b.name]), "status"] == "failed").all()
