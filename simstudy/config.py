@@ -104,6 +104,18 @@ class LfDConfig:
     pretrain_updates: int = 14_000
     """updates of the pre-training session on the demonstrations only (one offline session;
     the one stored configuration of such a run in the original repository has 4,000)"""
+    pretrain_margin_weight: float = 1.0
+    """weight of DQfD's large-margin loss (margin ``margin``) in the pre-training session, the
+    supervised loss of the thesis's account of DQfD (section 3.5.1; Hester et al.: 1.0). With
+    the TD loss alone, the unseen actions' values rise above the demonstrated ones
+    (extrapolation), the actor follows them, and late in the session the values and the
+    temperature run away: 2 of 18 pre-trainings on the demonstrations of two seeds (2-10 of
+    their games, 58-516 transitions) ended at temperature 4.8-5.0, critic loss 227-328 and a
+    mean Q of the demonstrated actions of 86-90, where no return exceeds 10; the actor gave the
+    demonstrated action a mean probability of 0.19-0.58. With the margin loss all 18 stayed
+    bounded (temperature 0.10-0.65, |Q| at most 56) and that probability was 0.42-0.70
+    (``benchmarks/lfd_pretraining_dynamics.py``, ``benchmarks/results/
+    lfd_pretraining_dynamics.txt``). 0: the TD loss alone, as the presets before this option"""
     margin_weight: float = 0.0
     """DQfD large-margin loss weight (Hester et al.: 1.0); 0 = off (thesis)"""
     margin: float = 0.8

@@ -60,8 +60,8 @@ from simstudy.records import StudyRecords
 from simstudy.sac import DiscreteSAC, DQfDLosses
 from simstudy.session import Session, familiarisation_game, make_backend, stages
 
-__all__ = ["MAX_EXPERT_SESSIONS", "NoDemonstrationsError", "TransferKit", "prepare_transfer",
-           "select_demonstrations"]
+__all__ = ["MAX_EXPERT_SESSIONS", "PRETRAINING_BOUNDS", "NoDemonstrationsError", "TransferKit",
+           "prepare_transfer", "pretraining_bounded", "select_demonstrations"]
 
 _EXPERT_STREAM, _INIT_STREAM, _PRETRAIN_STREAM, _DEMO_STREAM = 0xE4, 0x1A, 0x9E, 0xD3
 """Extra entropy words that give the expert, the initialised agents, the pre-training and the
@@ -254,17 +254,37 @@ def _pretrain(cfg: StudyConfig, cond: Condition, seed: int, demos: dict[str, np.
                                                         *cond.name.encode()]))
     agent = DiscreteSAC(1, cfg.sac, [rng], np.array([entropy]), device=cfg.device)
     lfd = cond.lfd
-    agent.losses = DQfDLosses(np.array([lfd.margin_weight]), np.array([lfd.nstep_weight]),
+    agent.losses = DQfDLosses(np.array([lfd.pretrain_margin_weight]),
+                              np.array([lfd.nstep_weight]),
                               np.array([lfd.l2_weight]), margin=lfd.margin, nstep=lfd.nstep)
     if cond.initialised_agent:
         assert initialised is not None
         agent.set_networks(0, initialised)
     agent.demos.extend(0, *(demos[f] for f in DEMO_FIELDS[:-1]))
     stats = agent.train(lfd.pretrain_updates, demo_share=np.array([1.0]))
+    probs = agent.policy(0).probabilities(demos["obs"])
+    demo_p = float(probs[np.arange(len(probs)), demos["action"]].mean())
     summary = {"updates": stats.updates, "critic_loss": float(stats.critic_loss[0]),
                "actor_loss": float(stats.actor_loss[0]), "alpha": float(stats.alpha[0]),
-               "entropy": float(stats.entropy[0]), "demo_share": 1.0}
+               "entropy": float(stats.entropy[0]), "demo_share": 1.0,
+               "demonstrated_action_probability": demo_p,
+               "bounded": pretraining_bounded(float(stats.alpha[0]),
+                                              float(stats.critic_loss[0]))}
     return agent.networks(0), summary
+
+
+PRETRAINING_BOUNDS = {"alpha": 1.0, "critic_loss": 100.0}
+"""What a pre-training that did not diverge ends within: the temperature no higher than where
+it starts (1), the critic loss (mean squared TD error, plus the margin loss) under 100. Over 18
+pre-trainings on the demonstrations of two seeds the bounded ones ended at temperature 0.10-0.90
+and critic loss 0.2-40, the two diverged ones at 4.8-5.0 and 227-328
+(``benchmarks/results/lfd_pretraining_dynamics.txt``)."""
+
+
+def pretraining_bounded(alpha: float, critic_loss: float) -> bool:
+    """Whether a pre-training ended inside :data:`PRETRAINING_BOUNDS`."""
+    return bool(alpha <= PRETRAINING_BOUNDS["alpha"]
+                and critic_loss < PRETRAINING_BOUNDS["critic_loss"])
 
 
 MAX_EXPERT_SESSIONS = 10

@@ -360,3 +360,30 @@ def test_an_expert_who_never_wins_is_a_clear_error(monkeypatch):
     cfg = replace(cfg, game=replace(cfg.game, max_steps=1))  # no game can be won in one step
     with pytest.raises(transfer.NoDemonstrationsError, match=r"in 2 sessions .* won none"):
         transfer.prepare_transfer(cfg, seed=1)
+
+
+def test_the_pretraining_has_dqfds_margin_loss_and_records_whether_it_stayed_bounded(
+        monkeypatch):
+    seen = []
+    train = DiscreteSAC.train
+
+    def spy(self, updates, *args, **kwargs):
+        seen.append((updates, self.losses.margin_weight.tolist()))
+        return train(self, updates, *args, **kwargs)
+
+    monkeypatch.setattr(DiscreteSAC, "train", spy)
+    cfg = preset("smoke", backend="kinematic")
+    lfd = cfg.condition("LfD").lfd
+    cfg = replace(cfg, conditions=tuple(
+        replace(c, lfd=replace(lfd, margin_weight=0.0, pretrain_margin_weight=0.5))
+        if c.transfer == "lfd" else c for c in cfg.conditions))
+    kit = transfer.prepare_transfer(cfg, seed=11)
+    assert kit is not None and kit.pretraining is not None
+    assert (lfd.pretrain_updates, [0.5]) in seen  # the pre-training's own weight
+    stats = kit.pretraining["LfD"]
+    assert stats["bounded"] is transfer.pretraining_bounded(stats["alpha"], stats["critic_loss"])
+    assert 0.0 < stats["demonstrated_action_probability"] < 1.0
+    assert preset("thesis-followup").condition("LfD").lfd.pretrain_margin_weight == 1.0
+    assert transfer.pretraining_bounded(0.6, 40.0)
+    assert not transfer.pretraining_bounded(5.0, 40.0)
+    assert not transfer.pretraining_bounded(0.6, 328.0)
