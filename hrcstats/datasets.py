@@ -270,8 +270,10 @@ def make_example_study(out: str | os.PathLike[str], *, seed: int = 7, games_per_
     """Write the synthetic example study folder ``out`` (replacing an earlier one atomically).
 
     ``out`` may be new, empty, or an earlier example study (a report written into it, such as
-    ``out/report``, is kept); any other folder is refused, so nothing this function did not
-    write is ever deleted (:func:`hrcstats.outputs.replace_output`).
+    ``out/report``, is kept; one written by a version of hrcstats without the folder's marker
+    is replaced when its files are exactly those written now); any other folder is refused,
+    so nothing this function did not write is ever deleted
+    (:func:`hrcstats.outputs.replace_output`).
 
     Parameters
     ----------
@@ -316,7 +318,7 @@ def make_example_study(out: str | os.PathLike[str], *, seed: int = 7, games_per_
     ids = _participant_ids(participant_ids, participants_per_group, reference)
     rng = np.random.default_rng(seed)
     teams = _teams(ids, reference, rng)
-    with replace_output(out, writer=WRITER) as tmp:
+    with replace_output(out, writer=WRITER, adopt_identical=True) as tmp:
         schedule = [("test", 0)] + [(phase, b) for b in range(1, training_sessions + 1)
                                     for phase in ("train", "test")]
         block_wins: dict[str, list[int]] = {t.id: [] for t in teams}

@@ -30,6 +30,7 @@ from __future__ import annotations
 import contextlib
 import csv
 import errno
+import filecmp
 import json
 import os
 import re
@@ -166,6 +167,17 @@ def check_output_folder(out: StrPath, *, writer: str, inputs: Sequence[StrPath] 
     >>> check_output_folder(out, writer="hrcstats report") == out
     True
     """
+    path, _, refusal = _inspect(out, writer, inputs)
+    if refusal:
+        raise OutputError(refusal)
+    return path
+
+
+def _inspect(out: StrPath, writer: str, inputs: Sequence[StrPath]
+             ) -> tuple[Path, list[str], str]:
+    """The absolute path of ``out``, the entries ``writer`` did not write (beside the marker
+    and nested outputs) and the refusal they make ("" when there are none); every other
+    reason to refuse raises :class:`OutputError` at once."""
     path = _absolute(out)
     resolved = path.resolve()
     for item in inputs:
@@ -185,7 +197,7 @@ def check_output_folder(out: StrPath, *, writer: str, inputs: Sequence[StrPath] 
         if path.is_symlink():
             raise OutputError(f"the output folder {path} is a broken symbolic link; remove it or "
                               "choose another output folder")
-        return path
+        return path, [], ""
     if not path.is_dir():
         raise OutputError(f"the output folder {path} is a file, not a folder; choose another "
                           "output folder")
@@ -194,7 +206,7 @@ def check_output_folder(out: StrPath, *, writer: str, inputs: Sequence[StrPath] 
     except OSError as e:
         raise _os_error(path, e) from None
     if not entries:
-        return path
+        return path, [], ""
     here = " (the current folder)" if resolved == Path.cwd().resolve() else ""
     advice = ("Choose a new or empty output folder, or delete this one yourself if it is an old "
               "output you no longer need")
@@ -204,18 +216,17 @@ def check_output_folder(out: StrPath, *, writer: str, inputs: Sequence[StrPath] 
             f"the output folder {path}{here} was written by {marker['writer']}, not {writer}; "
             f"refusing to replace it. {advice}"
         )
-    own = set(marker["entries"]) | {MARKER} if marker is not None else set()
+    own = set(marker["entries"]) | {MARKER} if marker is not None else {MARKER}
     foreign = [e for e in entries if e not in own and not _is_nested_output(path / e)]
-    if marker is None or foreign:
-        found = "without a marker" if MARKER not in entries else (
-            f"with an unreadable {MARKER}" if marker is None else "")
-        names = foreign if marker is not None else [e for e in entries if e != MARKER]
-        raise OutputError(
-            f"the output folder {path}{here} holds entries {writer} did not write "
-            f"({_listing(names)}){' ' + found if found else ''}; refusing to replace it. "
-            f"{advice}"
-        )
-    return path
+    if marker is not None and not foreign:
+        return path, [], ""
+    found = "without a marker" if MARKER not in entries else (
+        f"with an unreadable {MARKER}" if marker is None else "")
+    names = foreign if marker is not None else [e for e in entries if e != MARKER]
+    return path, foreign, (
+        f"the output folder {path}{here} holds entries {writer} did not write "
+        f"({_listing(names)}){' ' + found if found else ''}; refusing to replace it. {advice}"
+    )
 
 
 def check_output_file(path: StrPath, *, inputs: Sequence[StrPath] = ()) -> Path:
@@ -422,9 +433,22 @@ def _swap(tmp: Path, path: Path) -> None:
     _remove(old)
 
 
+def _same_tree(a: Path, b: Path) -> bool:
+    """Whether ``a`` and ``b`` are the same file or folder, byte for byte (no links)."""
+    if a.is_symlink() or b.is_symlink():
+        return False
+    if a.is_file() and b.is_file():
+        return filecmp.cmp(a, b, shallow=False)
+    if a.is_dir() and b.is_dir():
+        names = sorted(os.listdir(a))
+        return names == sorted(os.listdir(b)) and all(_same_tree(a / n, b / n) for n in names)
+    return False
+
+
 @contextmanager
 def replace_output(out: StrPath, *, writer: str, inputs: Sequence[StrPath] = (),
-                   entries_hint: Iterable[str] | None = None) -> Iterator[Path]:
+                   entries_hint: Iterable[str] | None = None,
+                   adopt_identical: bool = False) -> Iterator[Path]:
     """Write the folder ``out`` completely or not at all.
 
     Yields a fresh temporary folder beside ``out`` (``.NAME.hrcstats-tmp-<hex>``) to write the
@@ -445,6 +469,11 @@ def replace_output(out: StrPath, *, writer: str, inputs: Sequence[StrPath] = (),
     entries_hint
         Top-level names the writer may add to ``out`` later (a resumable writer's files),
         listed in the marker beside those the temporary folder holds.
+    adopt_identical
+        Also replace a folder without this writer's marker (one an earlier version wrote) when
+        every entry it holds is, byte for byte, one the new content holds: nothing is lost.
+        Whether that is so is only known at the end, so such a folder is refused after the
+        work, not before.
 
     Raises
     ------
@@ -467,7 +496,9 @@ def replace_output(out: StrPath, *, writer: str, inputs: Sequence[StrPath] = (),
     >>> sorted(p.name for p in out.iterdir())
     ['.hrcstats-output.json', 'b.csv']
     """
-    path = check_output_folder(out, writer=writer, inputs=inputs)
+    path, _, refusal = _inspect(out, writer, inputs)
+    if refusal and not adopt_identical:
+        raise OutputError(refusal)
     with output_lock(path):
         tmp = path.parent / f".{path.name}.hrcstats-tmp-{uuid.uuid4().hex}"
         try:
@@ -477,7 +508,10 @@ def replace_output(out: StrPath, *, writer: str, inputs: Sequence[StrPath] = (),
         try:
             yield tmp
             _write_marker(tmp, writer, [*os.listdir(tmp), *(entries_hint or ())])
-            check_output_folder(path, writer=writer, inputs=inputs)
+            _, foreign, refusal = _inspect(path, writer, inputs)  # again, under the lock
+            if refusal and not (adopt_identical
+                                and all(_same_tree(path / e, tmp / e) for e in foreign)):
+                raise OutputError(refusal)
             _swap(tmp, path)
         except OSError as e:
             _remove(tmp)

@@ -115,3 +115,19 @@ def test_participant_codes_name_the_teams_without_changing_the_games(tmp_path):
     with pytest.raises(ValueError, match="unique non-empty codes"):
         make_example_study(tmp_path / "x", participant_ids=["A", "A", "C", "D"], **small)
     assert not (tmp_path / "x").exists()
+
+
+def test_example_study_of_an_earlier_version_is_replaced_only_when_identical(tmp_path):
+    """An example study written before the marker existed: rewritten when its files are those
+    written now (README's first command on a checkout that ran it before), else refused."""
+    from hrcstats.outputs import MARKER
+
+    out = make_example_study(tmp_path / "ex", games_per_block=1, training_sessions=1)
+    (out / MARKER).unlink()
+    make_example_study(out, games_per_block=1, training_sessions=1)
+    assert (out / MARKER).is_file()
+    (out / MARKER).unlink()
+    before = (out / "study.toml").read_bytes()
+    with pytest.raises(OutputError, match=r"without a marker; refusing to replace it"):
+        make_example_study(out, seed=8, games_per_block=1, training_sessions=1)
+    assert (out / "study.toml").read_bytes() == before

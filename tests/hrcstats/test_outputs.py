@@ -385,3 +385,40 @@ def test_any_text_reads_back_unchanged(values):
     back = read_csv(buffer, keep_default_na=False)
     assert back["text"].tolist() == values
     assert back["n"].tolist() == list(range(len(values)))
+
+
+# ---- adopting a folder an earlier version wrote -------------------------------------------------
+
+def _old_output(folder: Path, files: dict[str, str]) -> None:
+    for name, text in files.items():
+        (folder / name).parent.mkdir(parents=True, exist_ok=True)
+        (folder / name).write_text(text)
+
+
+def test_identical_folder_without_marker_is_adopted(tmp_path):
+    out = tmp_path / "study"
+    _old_output(out, {"study.toml": "x", "logs/a.csv": "1"})
+    _write(out, {"study.toml": "x", "logs/a.csv": "1"}, writer="hrcstats example-study",
+           adopt_identical=True)
+    assert json.loads((out / MARKER).read_text())["writer"] == "hrcstats example-study"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["study"]
+
+
+@pytest.mark.parametrize("extra", [{"logs/a.csv": "changed"}, {"notes.txt": "mine"},
+                                   {"logs/b.csv": "2"}])
+def test_folder_without_marker_that_differs_is_refused_after_the_work(tmp_path, extra):
+    out = tmp_path / "study"
+    _old_output(out, {"study.toml": "x", "logs/a.csv": "1", **extra})
+    before = _tree(out)
+    with pytest.raises(OutputError, match=r"without a marker; refusing to replace it"):
+        _write(out, {"study.toml": "x", "logs/a.csv": "1"}, writer="hrcstats example-study",
+               adopt_identical=True)
+    assert _tree(out) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["study"]
+
+
+def test_adoption_never_replaces_another_writers_folder(tmp_path):
+    out = tmp_path / "study"
+    _write(out, {"study.toml": "x"}, writer="simstudy run")
+    with pytest.raises(OutputError, match=r"was written by simstudy run"):
+        _write(out, {"study.toml": "x"}, writer="hrcstats example-study", adopt_identical=True)
