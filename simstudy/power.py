@@ -621,6 +621,10 @@ pool (a sweep's folder of its own, kept when the analysis is written again)."""
 _FILES = ("power.csv", "effects.csv", "effect_sizes.csv", "pool_tests.csv", "power_curve.svg",
           "power_curve.png")
 
+_POOL_LOCK = f".{POOL}.hrcstats-lock"
+"""The lock of the pool's sweep (:func:`hrcstats.outputs.output_lock`), inside the analysis's
+folder; one left by a killed run must not make the folder look foreign."""
+
 
 def check_power_folder(out: str | os.PathLike[str],
                        inputs: Sequence[str | os.PathLike[str]] = ()) -> Path:
@@ -636,7 +640,8 @@ def own_power_folder(out: str | os.PathLike[str]) -> Path:
     (a folder it owns already is left as it is); return its absolute path."""
     path = check_power_folder(out)
     if not (path / MARKER).is_file():
-        with output_errors(), replace_output(path, writer=WRITER, entries_hint=_FILES):
+        with output_errors(), replace_output(path, writer=WRITER,
+                                             entries_hint=(*_FILES, _POOL_LOCK)):
             pass
     return path
 
@@ -654,7 +659,8 @@ def write_power(result: PowerResult, out: str | os.PathLike[str], *,
         "power.csv": result.power, "effects.csv": result.effects,
         "effect_sizes.csv": result.effect_sizes, "pool_tests.csv": result.pool_tests,
     }
-    with output_errors(), replace_output(path, writer=WRITER, inputs=inputs) as tmp:
+    with output_errors(), replace_output(path, writer=WRITER, inputs=inputs,
+                                         entries_hint=(_POOL_LOCK,)) as tmp:
         for name, table in files.items():
             write_csv(table, tmp / name, index=False)
         for name, data in (("power_curve.svg", svg), ("power_curve.png", png)):

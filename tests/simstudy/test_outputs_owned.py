@@ -303,6 +303,8 @@ def test_power_writes_its_folder_and_rewrites_only_its_own(tmp_path, smoke_study
     for _ in range(2):
         result = CliRunner().invoke(app, [*args, "--out", str(out)])
         assert result.exit_code == 0, result.output
+        # the lock a killed run's pool sweep leaves behind does not make the folder foreign
+        (out / ".pool.hrcstats-lock").write_text("")
     assert (out / ".hrcstats-output.json").is_file() and (out / "power.csv").is_file()
     (out / "notes.md").write_text("mine")
     _one_line_error(CliRunner().invoke(app, [*args, "--out", str(out)]), "notes.md")

@@ -88,8 +88,10 @@ def test_sweep_and_power_options_are_checked_before_any_work(tmp_path):
                     "--n")
     _one_line_error(run(app, ["power", "--out", out, "--n", "4", "--alpha", "a",
                               "--preset", "smoke"]), "--alpha")
+    _one_line_error(run(app, ["power", "--out", out, "--n", "4", "--pool-from",
+                              str(tmp_path / "pool")]), "neither a study folder")
     _one_line_error(run(app, ["power", "--out", out, "--n", "4", "--pool-from", out]),
-                    "neither a study folder")
+                    "is the input")
     _one_line_error(run(app, ["power", "--out", out, "--n", "4", "--preset", "thesis-main",
                               "--groups", "NoTL,XYZ"]), "--groups must name two")
 
