@@ -7,9 +7,12 @@ the machine's cores) into ``--out`` (default: a temporary folder; an existing sw
 the same grid is reused, so the first run can be kept), then reruns the same command
 ``--reruns`` times as a user would (a new process each: the interpreter, the imports and the
 sweep) and once in this process (:func:`simstudy.sweep.run_sweep` alone, the imports done).
-It prints the wall time of every rerun, the time per skipped study, the foreign load of each
+It prints the wall time of every rerun, the time per skipped study, the rerun process's CPU
+time (what the wall time is on an idle machine, whatever the load), the foreign load of each
 (:class:`_load.ForeignLoad`: cores other processes kept busy) and whether every rerun wrote
-the first run's ``results.csv`` byte for byte.
+the first run's ``results.csv`` byte for byte. Most of a rerun is the start of Python and its
+imports (torch among them, through the presets); the skipping itself is the in-process
+figure.
 """
 
 from __future__ import annotations
@@ -25,6 +28,12 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from _load import ForeignLoad
+
+
+def _children_cpu() -> float:
+    """CPU seconds of the child processes waited for so far."""
+    t = os.times()
+    return t.children_user + t.children_system
 
 
 def main() -> None:
@@ -46,12 +55,15 @@ def main() -> None:
               f"{first.foreign:.2f} cores; studies already in {out} are not simulated again)")
         same = True
         for k in range(args.reruns):
+            cpu0 = _children_cpu()
             with ForeignLoad() as rerun:
                 done = subprocess.run(command, check=True, capture_output=True, text=True)
+            cpu = _children_cpu() - cpu0
             same &= (out / "results.csv").read_bytes() == expected
             skipped = f"{args.studies} already finished" in done.stdout
             print(f"rerun {k + 1} (a new process): {rerun.wall:.2f} s, "
-                  f"{rerun.wall / args.studies:.3f} s per skipped study (foreign load "
+                  f"{rerun.wall / args.studies:.3f} s per skipped study; the process's CPU "
+                  f"time {cpu:.2f} s, {cpu / args.studies:.3f} s per study (foreign load "
                   f"{rerun.foreign:.2f} cores; all {args.studies} skipped: {skipped})")
         from simstudy.sweep import SweepGrid, run_sweep
 

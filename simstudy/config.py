@@ -18,6 +18,7 @@ from simstudy.amac import AMACConfig
 from simstudy.errors import SimStudyError
 from simstudy.game import GameConfig, StartMode
 from simstudy.humans import EXPERT, ControllerParams, HumanProfile
+from simstudy.records import STEP_FIELDS
 from simstudy.sac import SACConfig
 
 __all__ = [
@@ -32,6 +33,7 @@ __all__ = [
     "check",
     "check_game",
     "preset",
+    "study_memory_bytes",
 ]
 
 BackendName = Literal["mujoco", "kinematic"]
@@ -492,6 +494,19 @@ def _shown(value: Any) -> str:
 def _is_number(value: Any) -> bool:
     return (isinstance(value, int | float) and not isinstance(value, bool)
             and math.isfinite(value))
+
+
+def study_memory_bytes(cfg: StudyConfig) -> int:
+    """An upper estimate of the memory a run of ``cfg`` takes: per participant every game's
+    step rows at the time-out's length, the replay buffers (room for every training step,
+    grown by doubling, and as much for the demonstrations), the agent's networks and
+    optimisers, all twice (a checkpoint copies the state)."""
+    p, g = cfg.protocol, cfg.game
+    games = p.familiarisation_games + p.games_per_block * (1 + 2 * p.batches)
+    records = games * (g.max_steps * len(STEP_FIELDS) * 8 + 2_000)
+    buffers = 2 * 2 * p.batches * p.games_per_block * g.max_steps * 12 * 8
+    agent = 1_000_000
+    return 2 * cfg.participants * (records + buffers + agent)
 
 
 def check(cfg: StudyConfig) -> None:

@@ -56,6 +56,7 @@ from simstudy.config import (
     StudyConfig,
     check,
     preset,
+    study_memory_bytes,
 )
 from simstudy.errors import SimStudyError, check_memory, disk_error, output_errors
 from simstudy.game import TeamGame
@@ -68,8 +69,7 @@ from simstudy.writer import StudyWriter
 
 __all__ = ["MAX_SEED", "PRESETS", "STEP_FIELDS", "ProtocolConfig", "StudyConfig", "StudyRecords",
            "check_new_study", "checkpoint_folder", "finish_study", "finished_study",
-           "participants_session", "preset", "remove_checkpoint", "run_study", "start_torch",
-           "study_memory_bytes"]
+           "participants_session", "preset", "remove_checkpoint", "run_study", "start_torch"]
 
 MAX_SEED = 2**63 - 1
 """Largest seed of a study (torch's global seed takes 64 bits)."""
@@ -162,19 +162,6 @@ def check_new_study(cfg: StudyConfig, out: Path, seed: int) -> Path:
             f"{checkpoint.parent} holds a checkpoint of another configuration or seed, or of "
             "another simstudy version; delete it or rerun with the same options")
     return checkpoint
-
-
-def study_memory_bytes(cfg: StudyConfig) -> int:
-    """An upper estimate of the memory a run of ``cfg`` takes: per participant every game's
-    step rows at the time-out's length, the replay buffers (room for every training step,
-    grown by doubling, and as much for the demonstrations), the agent's networks and
-    optimisers, all twice (a checkpoint copies the state)."""
-    p, g = cfg.protocol, cfg.game
-    games = p.familiarisation_games + p.games_per_block * (1 + 2 * p.batches)
-    records = games * (g.max_steps * len(STEP_FIELDS) * 8 + 2_000)
-    buffers = 2 * 2 * p.batches * p.games_per_block * g.max_steps * 12 * 8
-    agent = 1_000_000
-    return 2 * cfg.participants * (records + buffers + agent)
 
 
 def run_study(cfg: StudyConfig, out: str | os.PathLike[str], *, seed: int = 0,

@@ -120,15 +120,13 @@ from typing import TYPE_CHECKING, Any, Literal, get_args
 import numpy as np
 import pandas as pd
 
-from hrcstats import HrcStatsError, load_study
-from hrcstats.measures import block_measures
-from hrcstats.stats import mann_whitney, robust_mixed_anova
+from hrcstats import HrcStatsError
 from simstudy.errors import SimStudyError, check_memory, disk_error, output_errors
 
 if TYPE_CHECKING:
     from collections.abc import Iterator
 
-    from simstudy.protocol import StudyConfig
+    from simstudy.config import StudyConfig
 
 __all__ = [
     "ANOVA_DV",
@@ -228,7 +226,7 @@ class StudyTask:
 
     def config(self) -> StudyConfig:
         """The study's configuration."""
-        from simstudy.protocol import PRESETS, preset
+        from simstudy.config import PRESETS, preset
 
         if self.preset not in PRESETS:  # preset() says which presets exist
             preset(self.preset)
@@ -263,7 +261,7 @@ class SweepGrid:
     the results are the same bits for any value"""
 
     def __post_init__(self) -> None:
-        from simstudy.protocol import PRESETS
+        from simstudy.config import PRESETS
 
         k = self.studies_per_task
         if isinstance(k, bool) or not isinstance(k, int) or k < 1:
@@ -386,6 +384,9 @@ def study_blocks(path: str | os.PathLike[str]) -> tuple[pd.DataFrame, tuple[str,
     hrcstats.HrcStatsError
         The folder cannot be read, or it has no test games.
     """
+    from hrcstats import load_study  # the analysis only where a folder is read: a restart
+    from hrcstats.measures import block_measures  # that reads the kept rows needs none
+
     study = load_study(path)
     test = study.games[study.games["phase"] == "test"]
     if test.empty:
@@ -442,6 +443,8 @@ def summarise_study(path: str | os.PathLike[str]) -> pd.DataFrame:
     the asymptotic p), ``robust_mixed_anova(dv, between="group", within="block",
     subject="participant", tr=0.2)``. A study with one group has nothing to compare.
     """
+    from hrcstats.stats import mann_whitney, robust_mixed_anova
+
     blocks, groups, last = study_blocks(path)
     notes: list[str] = []
     anova: dict[str, Any] = {c: np.nan for c in _TEST_COLUMNS if c.startswith("anova_")}
@@ -974,7 +977,7 @@ _STUDY_BYTES = 8_000
 def check_sweep_memory(configs: Sequence[StudyConfig], workers: int) -> None:
     """Refuse a grid whose tasks, or whose largest studies run side by side on ``workers``
     local workers, cannot fit in memory (before anything starts)."""
-    from simstudy.protocol import study_memory_bytes
+    from simstudy.config import study_memory_bytes
 
     check_memory(f"a sweep of {len(configs):,} studies", len(configs) * _STUDY_BYTES,
                  "sweep fewer seeds or presets at once (a grown grid reuses the finished "
