@@ -32,16 +32,13 @@ MAX_N = 1_000
 
 _PARTICIPANTS_WHY = ("the thesis's studies have 8 to 16 participants, and every simulated one "
                      "keeps its games and replay buffer in memory while the study runs")
-
+_ALLOW_LARGE = ("Go beyond the caps on sizes (participants, studies, episodes, draws, n) "
+                "deliberately; what cannot fit in memory is refused all the same.")
 
 
 @app.callback()
 def _root() -> None:
     """Simulate human-robot co-learning studies of the UR3 game."""
-
-
-_ALLOW_LARGE = ("Go beyond the caps on sizes (participants, studies, episodes, draws, n) "
-                "deliberately; what cannot fit in memory is refused all the same.")
 
 
 @app.command()
