@@ -13,9 +13,11 @@ same bytes.
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from hrcstats.datasets import make_example_study
+from hrcstats.errors import HrcStatsError
 
 
 def main() -> None:
@@ -24,7 +26,10 @@ def main() -> None:
                         default=Path(__file__).resolve().parent / "example-study")
     parser.add_argument("--seed", type=int, default=7)
     args = parser.parse_args()
-    folder = make_example_study(args.out, seed=args.seed)
+    try:
+        folder = make_example_study(args.out, seed=args.seed)
+    except HrcStatsError as e:
+        sys.exit(f"error: {e}")
     print(f"wrote {folder}")
 
 
