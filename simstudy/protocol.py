@@ -149,6 +149,13 @@ def check_new_study(cfg: StudyConfig, out: Path, seed: int) -> Path:
     path = _study_path(out)
     if (path / "study.toml").exists():
         raise SimStudyError(f"{out} already holds a study; choose another --out or delete it")
+    if path.is_dir() and not path.is_symlink():
+        entries = sorted(os.listdir(path))
+        if entries:
+            shown = ", ".join(entries[:5]) + (f" and {len(entries) - 5} more"
+                                               if len(entries) > 5 else "")
+            raise SimStudyError(f"{out} is a folder with other files in it ({shown}); --out "
+                                "must name a new (or empty) folder")
     with output_errors():
         path = check_output_folder(path, writer=_WRITER)
     check(cfg)

@@ -67,7 +67,7 @@ def test_refuses_to_overwrite_and_to_mix_checkpoints(tmp_path, smoke_cfg, smoke_
         run_study(smoke_cfg, tmp_path / "file", seed=7)
     (tmp_path / "full").mkdir()
     (tmp_path / "full" / "notes.txt").write_text("x")
-    with pytest.raises(SimStudyError, match=r"holds entries simstudy run did not write \(notes"):
+    with pytest.raises(SimStudyError, match=r"other files in it \(notes\.txt\)"):
         run_study(smoke_cfg, tmp_path / "full", seed=7)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["file", "full"]  # nothing left behind
     run_study(smoke_cfg, tmp_path / "s", seed=1, stop_after=1)

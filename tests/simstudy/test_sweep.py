@@ -230,7 +230,7 @@ def test_a_failing_study_is_reported_and_the_others_go_on(tmp_path, cluster, uni
     result = run_sweep(GRID, out, scheduler=cluster.scheduler_address)
     assert result.failed == (bad.name,)
     error = result.tasks.set_index("study").at[bad.name, "error"]
-    assert "simstudy run did not write (notes.txt)" in error and "\n" not in error
+    assert "folder with other files in it (notes.txt)" in error and "\n" not in error
     table = _read(out / "results.csv")
     failed = table[table["study"] == bad.name]
     assert (failed["status"] == "failed").all()
@@ -356,7 +356,7 @@ def test_a_restarted_sweep_batches_what_is_left(tmp_path, cluster, uninterrupted
     assert list(result.tasks["status"]) == ["skipped", "simulated", "failed", "simulated"]
     assert list(result.tasks["batch_size"]) == [1, 2, 1, 2]  # the bad one left the batch
     assert result.failed == (bad.name,)
-    assert "simstudy run did not write (notes.txt)" in tasks.at[bad.name, "error"]
+    assert "folder with other files in it (notes.txt)" in tasks.at[bad.name, "error"]
     table, full = _read(out / "results.csv"), _read(uninterrupted / "results.csv")
     assert (table.loc[table["study"] == bad.name, "status"] == "failed").all()
     pd.testing.assert_frame_equal(table[table["study"] != bad.name].reset_index(drop=True),
