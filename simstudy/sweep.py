@@ -918,8 +918,10 @@ def run_sweep(
         How often a task is run again after its worker died or it raised an unexpected
         error.
     progress
-        Called as ``progress(done, total, study, status)`` once the cluster is reached (with
-        ``done = 0`` and empty ``study`` and ``status``) and whenever a study finishes.
+        Called as ``progress(done, total, study, status)`` once the options, the folder and
+        the scheduler are checked (with ``done = 0`` and empty ``study`` and ``status``), for
+        every finished study whose kept rows are read (``skipped``), and whenever a study
+        finishes.
 
     Returns
     -------
