@@ -46,7 +46,6 @@ from typing import Any, Literal
 
 import numpy as np
 import torch
-from torch.optim.adam import adam as _functional_adam
 
 from simstudy.policy import Policy
 from simstudy.sharding import run_shards, shard_bounds
@@ -259,21 +258,23 @@ def _backward(layers: list[_Layer], xs: list[torch.Tensor], g: torch.Tensor, act
 
 
 def _adam_step(opt: torch.optim.Optimizer) -> None:
-    """``opt.step()`` of a one-group fused Adam through torch's functional ``adam``: the same
-    arithmetic on the same state tensors, without ``Optimizer.step``'s hooks and bookkeeping
-    (a third of a millisecond per update of three optimisers, on the serial path)."""
+    """``opt.step()`` of a one-group fused Adam as a call of torch's fused kernel: the same
+    arithmetic on the same state tensors (a test compares them bit for bit), without
+    ``Optimizer.step``'s hooks and bookkeeping (a third of a millisecond per update of three
+    optimisers) and the functional ``adam``'s grouping of the tensors (another 60 us)."""
     group = opt.param_groups[0]
     params = group["params"]
     if not opt.state:  # the first step creates the state (moments and step counts)
         opt.step()
         return
     states = [opt.state[p] for p in params]
+    steps = [s["step"] for s in states]
+    torch._foreach_add_(steps, 1.0)
     beta1, beta2 = group["betas"]
-    _functional_adam(
-        params, [p.grad for p in params], [s["exp_avg"] for s in states],
-        [s["exp_avg_sq"] for s in states], [], [s["step"] for s in states], fused=True,
-        amsgrad=False, beta1=beta1, beta2=beta2, lr=group["lr"],
-        weight_decay=group["weight_decay"], eps=group["eps"], maximize=False)
+    torch._fused_adam_(params, [p.grad for p in params], [s["exp_avg"] for s in states],
+                       [s["exp_avg_sq"] for s in states], [], steps, lr=group["lr"],
+                       beta1=beta1, beta2=beta2, weight_decay=group["weight_decay"],
+                       eps=group["eps"], amsgrad=False, maximize=False)
 
 
 def _twins(t: torch.Tensor, lo: int, hi: int, n: int) -> torch.Tensor:
@@ -300,6 +301,25 @@ class _Session:
     """each agent's demonstration share"""
     updates: int
     chunk: int
+
+
+def _grad_rows(params: list[torch.Tensor], widths: list[int], lo: int, hi: int, n: int,
+               twins: bool) -> list[torch.Tensor]:
+    """Where the gradients of agents ``lo .. hi - 1`` go: their rows of every parameter's
+    ``.grad``, its first ``widths[i]`` entries on axis 1 (a padded bias's padding keeps a zero
+    gradient); for twin-stacked ``[2N, ...]`` parameters critic 1's rows, then critic 2's
+    (one block when the group is every agent)."""
+    dst = []
+    for p, width in zip(params, widths, strict=True):
+        assert p.grad is not None
+        grad = p.grad[:, :width]
+        if not twins:
+            dst.append(grad[lo:hi])
+        elif (lo, hi) == (0, n):
+            dst.append(grad)
+        else:
+            dst += [grad[lo:hi], grad[n + lo : n + hi]]
+    return dst
 
 
 @dataclass(frozen=True)
@@ -335,6 +355,18 @@ class _Workspace:
     scratch: dict[str, tuple[torch.Tensor, torch.Tensor]]
     """the backward passes' gradients at the hidden layers (``"critic"``: ``[2n, h, B]``,
     ``"actor"``: ``[n, h, B]``)"""
+    critic_rows: list[_Layer]
+    """the twin critics' rows of :attr:`critic` (the part with a gradient)"""
+    critic_x: list[torch.Tensor]
+    """the twin critics' rows of every layer's input in the stacked pass"""
+    actor_x: list[torch.Tensor]
+    """every actor layer's input on s (the part with a gradient)"""
+    critic_grads: list[torch.Tensor]
+    """where the group's critic gradients go: its rows of the critics' ``.grad`` (each
+    bias's first fan-out entries; critic 1's rows, then critic 2's, unless the group is
+    every agent)"""
+    actor_grads: list[torch.Tensor]
+    """where the group's actor and temperature gradients go: its rows of their ``.grad``"""
 
     @classmethod
     def of(cls, model: DiscreteSAC, lo: int, hi: int, k: int, bs: int) -> _Workspace:
@@ -370,12 +402,22 @@ class _Workspace:
         critic_in = new(rows, d, bs)
         dst += [actor_in[:, :, :bs], actor_in[:, :, bs:]]
         dst += [critic_in[j * n : (j + 1) * n] for j in range(2 + 2 * k)]
+        actor_out = [new(n, h, 2 * bs), new(n, h, 2 * bs), new(n, a, 2 * bs)]
+        critic_out = [new(rows, h, bs), new(rows, h, bs), new(rows, outs[-1][0], bs)]
+        # each parameter's gradient rows: as many as its layer's outputs
+        widths = [w.shape[1] for w, _ in model.critic.layers for _ in range(2)]
+        actor_widths = [w.shape[1] for w, _ in model.actor.layers for _ in range(2)]
         return cls([(w.detach()[lo:hi], b.detach()[lo:hi, : w.shape[1]])
                     for w, b in model.actor.layers], actor_in, critic, critic_in, dst, src,
-                   critic_copies, [new(n, h, 2 * bs), new(n, h, 2 * bs), new(n, a, 2 * bs)],
-                   [new(rows, h, bs), new(rows, h, bs), new(rows, outs[-1][0], bs)],
-                   new(rows, a, bs), {"critic": (new(2 * n, h, bs), new(2 * n, h, bs)),
-                                      "actor": (new(n, h, bs), new(n, h, bs))})
+                   critic_copies, actor_out, critic_out, new(rows, a, bs),
+                   {"critic": (new(2 * n, h, bs), new(2 * n, h, bs)),
+                    "actor": (new(n, h, bs), new(n, h, bs))},
+                   [(w[: 2 * n], b[: 2 * n]) for w, b in critic],
+                   [x[: 2 * n] for x in (critic_in, *critic_out[:-1])],
+                   [x[:, :, :bs] for x in (actor_in, *actor_out[:-1])],
+                   _grad_rows(model.critic.parameters(), widths, lo, hi, model.n, twins=True),
+                   _grad_rows([*model.actor.parameters(), model._alpha_param],
+                              [*actor_widths, 1], lo, hi, model.n, twins=False))
 
 
 class DiscreteSAC:
@@ -657,6 +699,7 @@ class DiscreteSAC:
         if any(p.grad is None for p in self._all_parameters()):
             for p in self._all_parameters():  # biases: the padding rows keep a zero gradient
                 p.grad = torch.zeros_like(p)
+            self._workspaces.clear()  # they hold views of the gradients
         parts = [(lo, hi, b[lo:hi], weight[lo:hi]) for lo, hi in self._parts]
         if self.cfg.update_order == "joint":
             stats = [self._actor_part(self._critic_part(*part)) for part in parts]
@@ -694,10 +737,11 @@ class DiscreteSAC:
         # (; s_n; s_n)] for the critics and target twins
         torch._foreach_copy_(ws.destinations, [*ws.sources, obs, next_obs, obs, obs,
                                                *(v for v in value_obs for _ in range(2))])
-        actor_x, logits = _forward(ws.actor, ws.actor_in, act, ws.actor_out)
+        # (every layer's input is a buffer of the workspace: ws.actor_x, ws.critic_x)
+        _, logits = _forward(ws.actor, ws.actor_in, act, ws.actor_out)
         logp_all = torch.log_softmax(logits, 1)
         p_all = logp_all.exp()
-        critic_x, out = _forward(ws.critic, ws.critic_in, act, ws.critic_out)
+        _, out = _forward(ws.critic, ws.critic_in, act, ws.critic_out)
         q_all = self._dueling(out, ws.q)
         q = q_all[: 2 * n]  # the twin critics on s
         # rows of the action one-hot and of d loss / d (head output) per unit d loss / d Q(s, a)
@@ -733,8 +777,7 @@ class DiscreteSAC:
             ties = (q_m == best).to(q.dtype)  # amax's gradient is shared among equal maxima
             g_margin = per_row[:, None] * (ties / ties.sum(2, keepdim=True) - onehot)
             g_out = g_out + self._head_gradient(g_margin.reshape(2 * n, a, bs))
-        grads = _backward([(w[: 2 * n], b_[: 2 * n]) for w, b_ in ws.critic],
-                          [x[: 2 * n] for x in critic_x], g_out, act, ws.scratch["critic"])
+        grads = _backward(ws.critic_rows, ws.critic_x, g_out, act, ws.scratch["critic"])
         if cfg.dueling:  # the advantage head, then the value head
             grads = [*grads[:4], grads[4][:, :a], grads[5][:, :a], grads[4][:, a:],
                      grads[5][:, a:]]
@@ -746,10 +789,11 @@ class DiscreteSAC:
             lam2 = 2.0 * lam.repeat(2)[:, None, None]
             for g, w in zip(grads[::2], weights, strict=True):
                 g.add_(lam2 * w)
-        self._put(self.critic.parameters(), grads, lo, hi, twins=True)
+        if (lo, hi) != (0, self.n):  # critic 1's rows and critic 2's go to separate places
+            grads = [piece for g in grads for piece in (g[:n], g[n:])]
+        torch._foreach_copy_(ws.critic_grads, grads)
         return {"lo": lo, "hi": hi, "ws": ws, "weight": weight, "alpha": alpha, "q": q,
                 "p": p_all[:, :, :bs], "logp": logp_all[:, :, :bs],
-                "actor_x": [x[:, :, :bs] for x in actor_x],
                 "critic_loss": critic_loss[0] + critic_loss[1]}
 
     @torch.no_grad()
@@ -776,13 +820,12 @@ class DiscreteSAC:
         # d/dz of sum_a pi_a (alpha log pi_a - Q_a) through the softmax: pi (f - E_pi f)
         g_logits = weight[:, None] * (pf - p * pf_sum)
         ws = ctx["ws"]
-        actor_grads = _backward(ws.actor, ctx["actor_x"], g_logits, self.cfg.activation,
+        actor_grads = _backward(ws.actor, ws.actor_x, g_logits, self.cfg.activation,
                                 ws.scratch["actor"])
         entropy = (-(p * logp).sum(1) * weight).sum(-1)  # [n], mean over the drawn rows
         # TEMPERATURE training: d/d log_alpha of -log_alpha (H_target - H)
-        self._put([*self.actor.parameters(), self._alpha_param],
-                  [*actor_grads, (entropy - self.target_entropy[lo:hi])[:, None]], lo, hi,
-                  twins=False)
+        torch._foreach_copy_(ws.actor_grads, [*actor_grads,
+                                              (entropy - self.target_entropy[lo:hi])[:, None]])
         actor_loss = (pf_sum[:, 0] * weight).sum(-1)  # [n]
         return torch.stack([ctx["critic_loss"], actor_loss, alpha[:, 0, 0], entropy])
 
@@ -808,25 +851,6 @@ class DiscreteSAC:
         if not self.cfg.dueling:  # Q = V + A - mean(A)
             return g_q
         return torch.cat([g_q - g_q.mean(1, keepdim=True), g_q.sum(1, keepdim=True)], 1)
-
-    def _put(self, params: list[torch.Tensor], grads: list[torch.Tensor], lo: int, hi: int,
-             twins: bool) -> None:
-        """Write the gradients of agents ``lo .. hi - 1`` into ``params``' ``.grad`` (twin-
-        stacked: the first half of each gradient is critic 1, the second critic 2)."""
-        m = hi - lo
-        whole = twins and (lo, hi) == (0, self.n)  # both twins' rows are one block
-        dst, src = [], []
-        for p, g in zip(params, grads, strict=True):
-            assert p.grad is not None
-            grad = p.grad[:, : g.shape[1]] if g.shape[1] < p.shape[1] else p.grad
-            if whole or not twins:
-                dst.append(grad[lo : lo + len(g)])
-                src.append(g)
-            else:
-                dst += [grad[lo:hi], grad[self.n + lo : self.n + hi]]
-                src += [g[:m], g[m:]]
-        torch._foreach_copy_(dst, src)  # one call for all: a Python slice assignment each
-        # costs more than its copy
 
     def _all_parameters(self) -> list[torch.Tensor]:
         return [*self.actor.parameters(), *self.critic.parameters(), self._alpha_param]
