@@ -281,8 +281,8 @@ def test_same_seed_gives_identical_files(tmp_path, policy_file, small_result):
     assert index == tmp_path / "b" / "index.html"
     assert _files(tmp_path / "a") == _files(tmp_path / "b")
     assert sorted(_files(tmp_path / "a")) == [
-        "by_noise.csv", "by_start.csv", "episodes.csv", "evaluation.json", "index.html",
-        "initial_state.csv", "robustness.csv"]
+        ".hrcstats-output.json", "by_noise.csv", "by_start.csv", "episodes.csv",
+        "evaluation.json", "index.html", "initial_state.csv", "robustness.csv"]
     other = evaluate(policy_file, partner="novice", seed=4, episodes=40)
     write_evaluation(other, tmp_path / "c")
     assert _files(tmp_path / "c")["episodes.csv"] != _files(tmp_path / "a")["episodes.csv"]
@@ -304,7 +304,7 @@ def test_written_tables_and_page(tmp_path, small_result):
     write_evaluation(small_result, tmp_path / "ev")
     (tmp_path / "mine").mkdir()
     (tmp_path / "mine" / "notes.txt").write_text("keep")
-    with pytest.raises(SimStudyError, match="holds no evaluation"):
+    with pytest.raises(SimStudyError, match=r"simstudy evaluate did not write \(notes\.txt\)"):
         write_evaluation(small_result, tmp_path / "mine")
     assert (tmp_path / "mine" / "notes.txt").read_text() == "keep"
 
