@@ -38,6 +38,7 @@ by default as in the thesis. The target entropy may differ between agents too.
 
 from __future__ import annotations
 
+import copy
 import itertools
 import math
 from collections.abc import Callable
@@ -860,20 +861,22 @@ class DiscreteSAC:
 
     # ------------------------------------------------------------------ checkpoints
     def state(self) -> dict[str, Any]:
-        """Everything needed to continue training bit for bit (tensors, optimisers, buffer)."""
+        """Everything needed to continue training bit for bit (tensors, optimisers, buffer), as
+        copies: training on changes none of them."""
         return {
             "actor": [t.detach().clone() for t in self.actor.parameters()],
             "critic": [t.detach().clone() for t in self.critic.parameters()],
             "target": [t.detach().clone() for t in self.target.parameters()],
             "log_alpha": self.log_alpha.detach().clone(),
-            "opt": [o.state_dict() for o in (self.actor_opt, self.critic_opt, self.alpha_opt)],
+            "opt": [copy.deepcopy(o.state_dict())
+                    for o in (self.actor_opt, self.critic_opt, self.alpha_opt)],
             "buffer": self.buffer.state(),
             "demos": self.demos.state(),
             "rngs": [r.bit_generator.state for r in self.rngs],
         }
 
     def load_state(self, state: dict[str, Any]) -> None:
-        """Restore :meth:`state`."""
+        """Restore :meth:`state` (copied: training on changes nothing of ``state``)."""
         with torch.no_grad():
             for name in ("actor", "critic", "target"):
                 for t, v in zip(getattr(self, name).parameters(), state[name], strict=True):
@@ -881,7 +884,7 @@ class DiscreteSAC:
             self._alpha_param[:, 0] = state["log_alpha"]
         for o, s in zip((self.actor_opt, self.critic_opt, self.alpha_opt), state["opt"],
                         strict=True):
-            o.load_state_dict(s)
+            o.load_state_dict(copy.deepcopy(s))  # torch keeps the moment tensors it is given
         self.buffer.load_state(state["buffer"])
         self.demos.load_state(state["demos"])
         for r, s in zip(self.rngs, state["rngs"], strict=True):

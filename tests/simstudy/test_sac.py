@@ -21,11 +21,12 @@ def _fill(agent: DiscreteSAC, agents: np.ndarray, seed: int, n_rows: int) -> Non
                          obs + 0.01, (data.random(k) < 0.05).astype(float))
 
 
+@pytest.mark.parametrize("activation", ["relu", "tanh"])
 @pytest.mark.parametrize("order", ["joint", "sequential"])
 @pytest.mark.parametrize("dueling", [True, False])
-def test_batched_equals_separate_float64(order, dueling):
+def test_batched_equals_separate_float64(order, dueling, activation):
     cfg = SACConfig(dtype="float64", update_order=order, dueling=dueling, batch_size=16,
-                    activation="relu")
+                    activation=activation)
     seeds = [11, 12, 13]
     batched = DiscreteSAC(3, cfg, [np.random.default_rng(s) for s in seeds])
     singles = [DiscreteSAC(1, cfg, [np.random.default_rng(s)]) for s in seeds]
@@ -237,3 +238,139 @@ def test_groups_give_the_same_bits(order, dtype, monkeypatch):
             np.testing.assert_array_equal(s1.entropy, stats.entropy)
     finally:
         torch.set_num_threads(threads)
+
+
+@pytest.mark.parametrize(("dtype", "atol"), [(torch.float32, 2e-7), (torch.float64, 4e-16)])
+def test_hidden_layer_tanh_is_torch_tanh_within_its_stated_error(dtype, atol):
+    # the update's tanh is 2 sigmoid(2 z) - 1 with 2 z from the GEMM's alpha and beta;
+    # relu is exact
+    from simstudy.sac import _hidden
+
+    gen = torch.Generator().manual_seed(3)
+    w = torch.randn(5, 32, 32, generator=gen, dtype=dtype) * 0.6
+    b = torch.randn(5, 32, 1, generator=gen, dtype=dtype)
+    x = torch.rand(5, 32, 64, generator=gen, dtype=dtype) * 2 - 1
+    z = torch.baddbmm(b, w, x)
+    assert z.abs().max() > 4 and (z.abs() < 1e-2).any()  # saturated and near-zero values
+    out = torch.empty_like(z)
+    h = _hidden(x, (w, b), "tanh", out)
+    assert h is out
+    assert (h - torch.tanh(z)).abs().max() <= atol
+    assert (h.abs() <= 1).all()
+    assert torch.equal(_hidden(x, (w, b), "relu"), torch.relu(z))
+
+
+@pytest.mark.parametrize("activation", ["tanh", "relu"])
+def test_hand_written_backward_equals_autograd_through_the_same_forward(activation):
+    # _forward / _backward of a batched 4-32-32-3 MLP, with and without the scratch buffers,
+    # against autograd through the same forward written with torch's own ops
+    from simstudy.sac import _backward, _forward
+
+    gen = torch.Generator().manual_seed(4)
+    sizes = [(32, 4), (32, 32), (3, 32)]
+    layers = [(torch.randn(6, o, i, generator=gen, dtype=torch.float64) * 0.4,
+               torch.randn(6, o, 1, generator=gen, dtype=torch.float64) * 0.1)
+              for o, i in sizes]
+    x = torch.randn(6, 4, 40, generator=gen, dtype=torch.float64)
+    g = torch.randn(6, 3, 40, generator=gen, dtype=torch.float64)
+    out = [torch.empty(6, 32, 40, dtype=torch.float64) for _ in range(2)] + [
+        torch.empty(6, 3, 40, dtype=torch.float64)]
+    scratch = (torch.empty(6, 32, 40, dtype=torch.float64),
+               torch.empty(6, 32, 40, dtype=torch.float64))
+    xs, y = _forward(layers, x, activation, out)
+    grads = _backward(layers, xs, g, activation, scratch)
+    xs_fresh, y_fresh = _forward(layers, x, activation)
+    fresh = _backward(layers, xs_fresh, g, activation)
+    assert torch.equal(y, y_fresh)
+    assert all(torch.equal(a, b) for a, b in zip(grads, fresh, strict=True))
+    params = [t.clone().requires_grad_(True) for layer in layers for t in layer]
+    h = x
+    for k in range(2):  # tanh(z) = 2 sigmoid(2 z) - 1, the GEMM giving 2 z
+        if activation == "tanh":
+            u = torch.baddbmm(params[2 * k + 1], params[2 * k], h, beta=2.0, alpha=2.0)
+            h = torch.sigmoid(u) * 2.0 - 1.0
+        else:
+            h = torch.relu(torch.baddbmm(params[2 * k + 1], params[2 * k], h))
+    h = torch.baddbmm(params[5], params[4], h)
+    assert torch.equal(h.detach(), y)
+    (h * g).sum().backward()
+    for mine, param in zip(grads, params, strict=True):
+        torch.testing.assert_close(mine, param.grad, rtol=1e-12, atol=1e-13)
+    assert all(p.grad.abs().max() > 1e-3 for p in params)
+
+
+def test_adam_step_equals_torch_adam_step():
+    from simstudy.sac import _adam_step
+
+    gen = torch.Generator().manual_seed(5)
+    mine = [torch.randn(7, 32, 4, generator=gen, requires_grad=True) for _ in range(3)]
+    theirs = [t.detach().clone().requires_grad_(True) for t in mine]
+    opts = [torch.optim.Adam(p, lr=3e-4, eps=1e-4, fused=True) for p in (mine, theirs)]
+    for _ in range(6):
+        grads = [torch.randn(7, 32, 4, generator=gen) for _ in range(3)]
+        for a, b, g in zip(mine, theirs, grads, strict=True):
+            a.grad, b.grad = g.clone(), g.clone()
+        _adam_step(opts[0])
+        opts[1].step()
+    for a, b in zip(mine, theirs, strict=True):
+        assert torch.equal(a, b)
+        for key in ("step", "exp_avg", "exp_avg_sq"):
+            assert torch.equal(opts[0].state[a][key], opts[1].state[b][key]), key
+    assert float(opts[0].state[mine[0]]["step"]) == 6.0
+
+
+def test_training_after_a_checkpoint_or_new_networks_uses_them():
+    # the update keeps views of the parameters and gradients between updates: restoring a
+    # state, replacing an agent's networks or dropping the gradients must still train exactly
+    # what a fresh model given the same tensors trains
+    cfg = SACConfig(dtype="float64", batch_size=32)
+
+    def model(seeds):
+        m = DiscreteSAC(3, cfg, [np.random.default_rng(s) for s in seeds])
+        _fill(m, np.arange(3), 20, 50)
+        return m
+
+    source, reused = model((1, 2, 3)), model((4, 5, 6))
+    source.train(6)
+    reused.train(4)  # its update's views now exist
+    reused.load_state(source.state())
+    reused.set_networks(1, source.networks(2))
+    for p in reused._all_parameters():
+        p.grad = None
+    fresh = model((7, 8, 9))
+    fresh.load_state(source.state())
+    fresh.set_networks(1, source.networks(2))
+    reused.train(5)
+    fresh.train(5)
+    for name in ("actor", "critic", "target"):
+        for a, b in zip(getattr(reused, name).parameters(), getattr(fresh, name).parameters(),
+                        strict=True):
+            assert torch.equal(a.detach(), b.detach()), name
+    assert torch.equal(reused.log_alpha.detach(), fresh.log_alpha.detach())
+
+
+def test_a_state_is_a_snapshot_that_training_does_not_change():
+    # torch's Optimizer.load_state_dict keeps the moment tensors it is given: without copies,
+    # two models restored from one state (or the model it came from) trained on each other's
+    # Adam moments
+    cfg = SACConfig(dtype="float64", batch_size=32)
+
+    def model(seeds):
+        m = DiscreteSAC(3, cfg, [np.random.default_rng(s) for s in seeds])
+        _fill(m, np.arange(3), 20, 50)
+        return m
+
+    source = model((1, 2, 3))
+    source.train(6)
+    state = source.state()
+    source.train(2)
+    restored = [model((4, 5, 6)), model((7, 8, 9))]
+    for m in restored:
+        m.load_state(state)
+    for m in restored:
+        m.train(2)
+    for name in ("actor", "critic", "target"):
+        for a, b, c in zip(*(getattr(m, name).parameters() for m in (source, *restored)),
+                           strict=True):
+            assert torch.equal(a.detach(), b.detach()) and torch.equal(b.detach(),
+                                                                       c.detach()), name
