@@ -4,13 +4,18 @@ Prints, for one run of ``simstudy`` (preset, participants and physics configurab
 time spent in physics, action selection, the simulated humans and training; then agent-updates
 per second of the batched model (:class:`simstudy.sac.DiscreteSAC`) for 16, 24 and 96 agents
 at 1 and 2 torch threads and with 2 processes of one torch thread each (the sharded training of
-:mod:`simstudy.sharding`), the ratio to training the agents one after another with a plain
-per-agent PyTorch implementation (cleanrl layout: ``nn.Module`` networks, three Adam
-optimisers, a per-parameter Polyak loop), and the configuration the simulator uses. With
-``--profile``: where each millisecond of an update goes, by op family (GEMMs, activations,
-element-wise, data movement, optimiser, Python overhead = wall minus op time), for 24 agents
-and for one process's shard of them. Every figure has the foreign CPU load beside it (cores
-kept busy by other processes: the system's CPU counters minus the CPU time of this process
+:mod:`simstudy.sharding`), for this working tree's ``simstudy`` and, beside it in the same run,
+for the ``simstudy`` of an earlier commit (``--baseline``, default: the last commit before the
+update of issue 23; its package is taken out of git into a temporary folder). Each
+implementation trains in a process of its own (started once, its models built and warmed up
+there), the runs of both and of every mode interleaved so that they see the same load. Then
+the ratio to training the agents one after another with a plain per-agent PyTorch
+implementation (cleanrl layout: ``nn.Module`` networks, three Adam optimisers, a per-parameter
+Polyak loop), and the configuration the simulator uses. With ``--profile``: where each
+millisecond of an update goes, by op family (GEMMs, activations, element-wise, data movement,
+optimiser, Python overhead = wall minus op time), for 24 agents and for one process's shard of
+them, for both implementations. Every figure has the foreign CPU load beside it (cores kept
+busy by other processes: the system's CPU counters minus the CPU time of the measuring process
 and of its training worker processes), because on a shared 2-core machine it changes every
 number; only figures with a foreign load near 0 are fit to quote.
 
@@ -18,17 +23,24 @@ Usage (from the repository root)::
 
     python benchmarks/bench_sim.py [--preset smoke] [--participants N]
         [--backend mujoco|kinematic] [--agents 16 24 96] [--threads 1 2] [--updates 300]
-        [--repeats 3] [--plain-agents 24] [--plain-updates 100] [--skip-run] [--profile]
+        [--repeats 3] [--baseline COMMIT | --no-baseline] [--plain-agents 24]
+        [--plain-updates 100] [--skip-run] [--profile]
 """
 
 from __future__ import annotations
 
 import argparse
+import io
 import math
+import multiprocessing
 import os
+import subprocess
+import sys
+import tarfile
 import tempfile
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TextIO
 
 import numpy as np
 import torch
@@ -37,6 +49,11 @@ from torch import nn
 
 if TYPE_CHECKING:
     from simstudy.sac import DiscreteSAC
+
+REPO = Path(__file__).resolve().parents[1]
+
+BASELINE = "55742717abe479d3ebe50dd8a5422596313f15c3"
+"""the last commit before issue 23's faster update (``simstudy/sac.py`` as of db2a2bd)"""
 
 
 # --------------------------------------------------------------- the plain per-agent baseline
@@ -166,10 +183,6 @@ class _Load:
         self.foreign = max(0.0, self._load.foreign - workers / self.wall)
 
 
-def _median(results: list[_Load]) -> _Load:
-    return sorted(results, key=lambda r: r.wall)[len(results) // 2]
-
-
 def _modes(thread_counts: list[int]) -> list[tuple[str, int, int]]:
     """(label, torch threads, processes): each thread count as torch's own intra-op threads
     and, above one, as that many processes of one torch thread each (the sharded training of
@@ -183,61 +196,150 @@ def _modes(thread_counts: list[int]) -> list[tuple[str, int, int]]:
     return modes
 
 
+# ------------------------------------------------ an implementation in a process of its own
+_models: dict[int, DiscreteSAC] = {}
+"""the models of an implementation's process, by agent count (built on first use)"""
+
+
+def _use_package(root: str) -> None:
+    """Initialiser of an implementation's process: import ``simstudy`` from ``root``."""
+    sys.path.insert(0, root)
+    torch.set_flush_denormal(True)  # as protocol.run_study does, for every implementation
+
+
+def _model(n: int, modes: list[tuple[str, int, int]]) -> DiscreteSAC:
+    """The model of ``n`` agents of this process, warmed up in every mode on first use (which
+    also starts the training worker processes)."""
+    if n not in _models:
+        # 7,500 transitions per agent, the same for every implementation
+        _models[n] = _batched_model(_buffers(n, 7500, np.random.default_rng(n)))
+        for _, threads, processes in modes:
+            torch.set_num_threads(threads)
+            _models[n].train(20, processes=processes)
+    return _models[n]
+
+
+def _timed_training(n: int, threads: int, processes: int, updates: int,
+                    modes: list[tuple[str, int, int]]) -> tuple[float, float]:
+    """Wall seconds of ``updates`` updates of this process's model of ``n`` agents, and the
+    foreign load meanwhile."""
+    model = _model(n, modes)
+    torch.set_num_threads(threads)
+    with _Load() as load:
+        model.train(updates, processes=processes)
+    return load.wall, load.foreign
+
+
+def _stop_training_workers() -> None:
+    """Stop this process's training worker processes: a ``multiprocessing`` child waits for
+    its own children at exit and runs no ``atexit`` handler, so they would keep it alive."""
+    from simstudy.sharding import shutdown_workers
+
+    shutdown_workers()
+
+
+def _profile_in_process(n_agents: int, updates: int) -> str:
+    out = io.StringIO()
+    profile_update(n_agents, updates, out)
+    return out.getvalue()
+
+
+class Implementation:
+    """``simstudy`` from a source folder, in a process of its own (``spawn``: nothing of the
+    other implementation is imported there)."""
+
+    def __init__(self, label: str, root: Path) -> None:
+        self.label = label
+        self._pool = ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn"),
+                                         initializer=_use_package, initargs=(str(root),))
+
+    def time(self, n: int, threads: int, processes: int, updates: int,
+             modes: list[tuple[str, int, int]]) -> tuple[float, float]:
+        return self._pool.submit(_timed_training, n, threads, processes, updates,
+                                 modes).result()
+
+    def profile(self, n_agents: int, updates: int) -> str:
+        return self._pool.submit(_profile_in_process, n_agents, updates).result()
+
+    def close(self) -> None:
+        self._pool.submit(_stop_training_workers).result()
+        self._pool.shutdown()
+
+
+def _checkout(commit: str, into: Path) -> Path:
+    """The ``simstudy`` and ``hrcstats`` packages of ``commit`` in the folder ``into``."""
+    try:
+        sha = subprocess.run(["git", "-C", str(REPO), "rev-parse", "--verify",
+                              f"{commit}^{{commit}}"], capture_output=True, text=True,
+                             check=True).stdout.strip()
+        tar = subprocess.run(["git", "-C", str(REPO), "archive", "--format=tar", sha,
+                              "simstudy", "hrcstats"], capture_output=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        raise SystemExit(f"--baseline {commit!r} is not a commit of {REPO} with simstudy/ and "
+                         "hrcstats/ (give a commit hash, e.g. the default "
+                         f"{BASELINE[:7]})") from None
+    with tarfile.open(fileobj=io.BytesIO(tar)) as archive:
+        archive.extractall(into, filter="data")
+    return into
+
+
 def training_grid(agent_counts: list[int], thread_counts: list[int], updates: int,
-                  repeats: int, plain_agents: int, plain_updates: int) -> None:
-    """Agent-updates per second of the batched model for every agent count and mode (runs of
-    the modes interleaved, so that they see the same load), and the plain one-by-one baseline
-    at ``plain_agents`` agents, each beside its foreign load."""
+                  repeats: int, plain_agents: int, plain_updates: int,
+                  implementations: list[Implementation]) -> None:
+    """Agent-updates per second of the batched model of every implementation for every agent
+    count and mode (the runs of all interleaved, so that they see the same load), the ratio
+    of the first implementation to the others, and the plain one-by-one baseline at
+    ``plain_agents`` agents, each beside its foreign load."""
     from simstudy.sharding import usable_cores
 
-    torch.set_flush_denormal(True)  # as protocol.run_study does, for both implementations
     print(f"\ntraining throughput: batch 256, 7,500 transitions per agent, {updates} updates "
-          f"per run, median of {repeats} runs (min-max), the modes' runs interleaved; foreign "
-          "load = cores other processes kept busy (the training worker processes count as "
-          "this benchmark's own)")
-    print(f"  {'agents':>6s} {'mode':>30s} {'ms/update':>10s} {'agent-updates/s':>24s} "
-          f"{'foreign load (cores)':>21s}")
-    best: dict[int, tuple[float, str]] = {}
-    rng = np.random.default_rng(0)
-    data = {n: _buffers(n, 7500, rng) for n in sorted(set(agent_counts) | {plain_agents})}
-    batched_rate: dict[tuple[int, str], float] = {}
+          f"per run, median of {repeats} runs (min-max), the runs of every implementation and "
+          "mode interleaved; foreign load = cores other processes kept busy (the training "
+          "worker processes count as the measured process's own)")
+    print(f"  {'agents':>6s} {'implementation':>16s} {'mode':>30s} {'ms/update':>10s} "
+          f"{'agent-updates/s':>24s} {'foreign load (cores)':>21s}")
     modes = _modes(thread_counts)
-    threads0 = torch.get_num_threads()
+    best: dict[int, tuple[float, str]] = {}
+    rate: dict[tuple[int, str, str], float] = {}
     for n in agent_counts:
-        model = _batched_model(data[n])
-        runs: dict[str, list[_Load]] = {label: [] for label, _, _ in modes}
-        for _label, threads, processes in modes:  # warm-up (and start the worker processes)
-            torch.set_num_threads(threads)
-            model.train(20, processes=processes)
+        runs: dict[tuple[str, str], list[tuple[float, float]]] = {
+            (impl.label, label): [] for impl in implementations for label, _, _ in modes}
         for _ in range(repeats):
-            for label, threads, processes in modes:
-                torch.set_num_threads(threads)
-                with _Load() as load:
-                    model.train(updates, processes=processes)
-                runs[label].append(load)
-        for label, _, _ in modes:
-            med = _median(runs[label])
-            rate = n * updates / med.wall
-            rates = sorted(n * updates / r.wall for r in runs[label])
-            batched_rate[(n, label)] = rate
-            if rate > best.get(n, (0.0, ""))[0]:
-                best[n] = (rate, label)
-            loads = ", ".join(f"{r.foreign:.2f}" for r in runs[label])
-            print(f"  {n:6d} {label:>30s} {med.wall / updates * 1e3:10.2f} "
-                  f"{rate:8.0f} ({rates[0]:5.0f}-{rates[-1]:5.0f}) "
-                  f"{med.foreign:10.2f} (runs: {loads})")
-    torch.set_num_threads(threads0)
+            for impl in implementations:
+                for label, threads, processes in modes:
+                    runs[(impl.label, label)].append(
+                        impl.time(n, threads, processes, updates, modes))
+        for impl in implementations:
+            for label, _, _ in modes:
+                walls = sorted(runs[(impl.label, label)])
+                wall, foreign = walls[len(walls) // 2]
+                rate[(n, impl.label, label)] = n * updates / wall
+                if impl is implementations[0] and n * updates / wall > best.get(n, (0.0, ""))[0]:
+                    best[n] = (n * updates / wall, label)
+                loads = ", ".join(f"{f:.2f}" for _, f in runs[(impl.label, label)])
+                print(f"  {n:6d} {impl.label:>16s} {label:>30s} {wall / updates * 1e3:10.2f} "
+                      f"{n * updates / wall:8.0f} ({n * updates / walls[-1][0]:5.0f}-"
+                      f"{n * updates / walls[0][0]:5.0f}) {foreign:10.2f} (runs: {loads})")
+        first = implementations[0].label
+        for other in implementations[1:]:
+            ratios = [rate[(n, first, label)] / rate[(n, other.label, label)]
+                      for label, _, _ in modes]
+            print(f"  {first} / {other.label} at {n} agents: " + ", ".join(
+                f"{label} {r:.2f}x" for (label, _, _), r in zip(modes, ratios, strict=True)))
     print(f"\nplain one-by-one baseline (cleanrl layout), {plain_agents} agents x "
           f"{plain_updates} updates each")
+    torch.set_flush_denormal(True)  # as protocol.run_study does
+    threads0 = torch.get_num_threads()
+    data = _buffers(plain_agents, 7500, np.random.default_rng(plain_agents))
     cfg_entropy = 0.98 * np.log(3)
     plain_rate = {}
     for threads in thread_counts:
         torch.set_num_threads(threads)
-        plain = [PlainSAC(i, data[plain_agents][i], cfg_entropy) for i in range(plain_agents)]
+        plain = [PlainSAC(i, data[i], cfg_entropy) for i in range(plain_agents)]
         for p in plain:
             for _ in range(5):
                 p.update()
-        with _Load() as lp:
+        with ForeignLoad() as lp:
             for p in plain:
                 for _ in range(plain_updates):
                     p.update()
@@ -247,11 +349,14 @@ def training_grid(agent_counts: list[int], thread_counts: list[int], updates: in
               f"{lp.foreign:.2f} cores)")
     torch.set_num_threads(threads0)
     fastest = max(plain_rate, key=lambda t: plain_rate[t])
-    print(f"batched / plain at {plain_agents} agents (plain at its fastest, {fastest} torch "
-          "thread(s)): " + ", ".join(
-              f"{label} {rate / plain_rate[fastest]:.1f}x"
-              for (n, label), rate in batched_rate.items() if n == plain_agents))
-    print("\nfastest per agent count: " + "; ".join(
+    if plain_agents in agent_counts:
+        for impl in implementations:
+            ratios = [rate[(plain_agents, impl.label, label)] / plain_rate[fastest]
+                      for label, _, _ in modes]
+            print(f"{impl.label}: batched / plain at {plain_agents} agents (plain at its "
+                  f"fastest, {fastest} torch thread(s)): " + ", ".join(
+                      f"{label} {r:.1f}x" for (label, _, _), r in zip(modes, ratios, strict=True)))
+    print(f"\nfastest per agent count ({implementations[0].label}): " + "; ".join(
         f"{n} agents: {label} ({r:.0f}/s)" for n, (r, label) in sorted(best.items())))
     _print_configured(usable_cores(), agent_counts)
 
@@ -292,15 +397,15 @@ _FAMILIES: tuple[tuple[str, tuple[str, ...]], ...] = (
 arithmetic and reductions"""
 
 
-def profile_update(n_agents: int, updates: int) -> None:
+def profile_update(n_agents: int, updates: int, out: TextIO = sys.stdout) -> None:
     """Where each millisecond of an update of ``n_agents`` agents goes, by op family, with one
     torch thread: wall time without the profiler, self CPU time of each op family with it (the
-    same run), and Python overhead = wall minus op time."""
+    same run), and Python overhead = wall minus op time; printed to ``out``."""
     from torch.profiler import ProfilerActivity, profile
 
     threads0 = torch.get_num_threads()
     torch.set_num_threads(1)
-    model = _batched_model(_buffers(n_agents, 7500, np.random.default_rng(0)))
+    model = _batched_model(_buffers(n_agents, 7500, np.random.default_rng(n_agents)))
     model.train(20)
     with _Load() as load:
         model.train(updates)
@@ -322,20 +427,21 @@ def profile_update(n_agents: int, updates: int) -> None:
         top.setdefault(fam, []).append((t, op, ev.count))
     wall = load.wall / updates * 1e3
     op_total = sum(ms.values())
-    print(f"\nprofile: one update of {n_agents} agents, one torch thread, {updates} updates: "
+    print(f"profile: one update of {n_agents} agents, one torch thread, {updates} updates: "
           f"{wall:.2f} ms per update without the profiler (foreign load {load.foreign:.2f} "
           f"cores), {pload.wall / updates * 1e3:.2f} ms with it (foreign load "
-          f"{pload.foreign:.2f}); op times = self CPU time under the profiler")
-    print(f"  {'family':28s} {'ms/update':>9s} {'share':>6s} {'ops/update':>10s}  largest ops")
+          f"{pload.foreign:.2f}); op times = self CPU time under the profiler", file=out)
+    print(f"  {'family':28s} {'ms/update':>9s} {'share':>6s} {'ops/update':>10s}  largest ops",
+          file=out)
     for fam in [f for f, _ in _FAMILIES[:4]] + ["element-wise and reductions",
                                                  "views and dispatch"]:
         t = ms.get(fam, 0.0)
         biggest = ", ".join(f"{op} {v * 1e3:.0f} us ({c // updates})" for v, op, c in
                             sorted(top.get(fam, []), reverse=True)[:4])
         print(f"  {fam:28s} {t:9.3f} {100 * t / wall:5.1f}% {calls.get(fam, 0) / updates:10.0f}"
-              f"  {biggest}")
+              f"  {biggest}", file=out)
     print(f"  {'Python overhead (wall - ops)':28s} {wall - op_total:9.3f} "
-          f"{100 * (wall - op_total) / wall:5.1f}%")
+          f"{100 * (wall - op_total) / wall:5.1f}%", file=out)
 
 
 def run_timing(preset_name: str, participants: int | None, backend: str | None) -> None:
@@ -363,24 +469,38 @@ def main() -> None:
     ap.add_argument("--threads", type=int, nargs="+", default=[1, 2])
     ap.add_argument("--updates", type=int, default=300)
     ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--baseline", default=BASELINE,
+                    help="commit whose simstudy trains beside this tree's (default: the last "
+                         "commit before issue 23's faster update)")
+    ap.add_argument("--no-baseline", action="store_true",
+                    help="time this tree's simstudy only")
     ap.add_argument("--plain-agents", type=int, default=24)
     ap.add_argument("--plain-updates", type=int, default=100)
     ap.add_argument("--skip-run", action="store_true")
     ap.add_argument("--profile", action="store_true",
                     help="also show where each millisecond of an update goes (24 agents, and "
-                         "one process's shard of them)")
+                         "one process's shard of them), for every implementation")
     args = ap.parse_args()
     if not args.skip_run:
         run_timing(args.preset, args.participants, args.backend)
-    training_grid(args.agents, args.threads, args.updates, args.repeats, args.plain_agents,
-                  args.plain_updates)
-    if args.profile:
-        from simstudy.sharding import usable_cores
+    with tempfile.TemporaryDirectory() as tmp:
+        implementations = [Implementation("this tree", REPO)]
+        if not args.no_baseline:
+            root = _checkout(args.baseline, Path(tmp))
+            implementations.append(Implementation(args.baseline[:7], root))
+        try:
+            training_grid(args.agents, args.threads, args.updates, args.repeats,
+                          args.plain_agents, args.plain_updates, implementations)
+            if args.profile:
+                from simstudy.sharding import usable_cores
 
-        profile_update(24, 100)
-        shard = math.ceil(24 / min(usable_cores(), 24))
-        if shard != 24:
-            profile_update(shard, 100)  # what each process computes with the sharding
+                shard = math.ceil(24 / min(usable_cores(), 24))
+                for n in sorted({24, shard}, reverse=True):  # shard: what each process computes
+                    for impl in implementations:
+                        print(f"\n{impl.label}: " + impl.profile(n, 100), end="")
+        finally:
+            for impl in implementations:
+                impl.close()
 
 
 if __name__ == "__main__":
