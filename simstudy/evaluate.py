@@ -285,9 +285,10 @@ def _study_game(folder: Path, manifest: Manifest) -> GameConfig:
         known = {f.name for f in fields(GameConfig)}
         if not isinstance(game, dict):
             raise ValueError("config.game is not a table of settings")
-        if set(game) - known:
-            unknown = sorted(str(k)[:40] for k in set(game) - known)
-            raise ValueError(f"unknown game settings {unknown}")
+        if set(game) - known:  # named in the message only by count: the file may be anything
+            count = len(set(game) - known)
+            raise ValueError(f"{count} game setting{'s' if count > 1 else ''} that simstudy's "
+                             f"game does not have; its settings are {sorted(known)}")
         settings: dict[str, Any] = {k: tuple(v) if isinstance(v, list) else v
                                     for k, v in game.items()}
         cfg = GameConfig(**settings)

@@ -402,8 +402,8 @@ def test_a_study_without_policies_is_refused(tmp_path, study):
     (folder / "policies").mkdir()
     for pid in ("S01", "S02", "S03"):
         _idle().save(folder / "policies" / f"{pid}.npz")
-    with pytest.raises(SimStudyError, match=r"cannot read the game configuration \(unknown game "
-                       r"settings \['warp'\]\)"):
+    with pytest.raises(SimStudyError, match=r"cannot read the game configuration \(1 game "
+                       r"setting that simstudy's game does not have; its settings are \["):
         evaluate(folder)
 
 
