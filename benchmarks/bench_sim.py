@@ -164,22 +164,32 @@ def _cpu_seconds(pid: int) -> float:
     return (float(fields[11]) + float(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _own_cpu_seconds() -> float:
+    t = os.times()
+    return t.user + t.system
+
+
 class _Load:
     """:class:`ForeignLoad` that counts the CPU of the training worker processes
-    (:mod:`simstudy.sharding`, alive and not waited for) as this benchmark's own."""
+    (:mod:`simstudy.sharding`, alive and not waited for) as this benchmark's own; ``cpu`` is
+    the CPU seconds of this process and those workers (less sensitive to a foreign load than
+    the wall time: it misses the time spent waiting for a core, not the caches shared with
+    the other processes)."""
 
     def __enter__(self) -> _Load:
         from simstudy.sharding import worker_pids
 
         self._pids = worker_pids()
-        self._cpu0 = sum(_cpu_seconds(p) for p in self._pids)
+        self._workers0 = sum(_cpu_seconds(p) for p in self._pids)
+        self._own0 = _own_cpu_seconds()
         self._load = ForeignLoad().__enter__()
         return self
 
     def __exit__(self, *exc: object) -> None:
         self._load.__exit__(*exc)
         self.wall = self._load.wall
-        workers = sum(_cpu_seconds(p) for p in self._pids) - self._cpu0
+        workers = sum(_cpu_seconds(p) for p in self._pids) - self._workers0
+        self.cpu = workers + _own_cpu_seconds() - self._own0
         self.foreign = max(0.0, self._load.foreign - workers / self.wall)
 
 
@@ -220,14 +230,14 @@ def _model(n: int, modes: list[tuple[str, int, int]]) -> DiscreteSAC:
 
 
 def _timed_training(n: int, threads: int, processes: int, updates: int,
-                    modes: list[tuple[str, int, int]]) -> tuple[float, float]:
-    """Wall seconds of ``updates`` updates of this process's model of ``n`` agents, and the
-    foreign load meanwhile."""
+                    modes: list[tuple[str, int, int]]) -> tuple[float, float, float]:
+    """Wall seconds of ``updates`` updates of this process's model of ``n`` agents, the CPU
+    seconds of this process and its training workers, and the foreign load meanwhile."""
     model = _model(n, modes)
     torch.set_num_threads(threads)
     with _Load() as load:
         model.train(updates, processes=processes)
-    return load.wall, load.foreign
+    return load.wall, load.cpu, load.foreign
 
 
 def _stop_training_workers() -> None:
@@ -254,7 +264,7 @@ class Implementation:
                                          initializer=_use_package, initargs=(str(root),))
 
     def time(self, n: int, threads: int, processes: int, updates: int,
-             modes: list[tuple[str, int, int]]) -> tuple[float, float]:
+             modes: list[tuple[str, int, int]]) -> tuple[float, float, float]:
         return self._pool.submit(_timed_training, n, threads, processes, updates,
                                  modes).result()
 
@@ -293,16 +303,17 @@ def training_grid(agent_counts: list[int], thread_counts: list[int], updates: in
     from simstudy.sharding import usable_cores
 
     print(f"\ntraining throughput: batch 256, 7,500 transitions per agent, {updates} updates "
-          f"per run, median of {repeats} runs (min-max), the runs of every implementation and "
-          "mode interleaved; foreign load = cores other processes kept busy (the training "
-          "worker processes count as the measured process's own)")
+          f"per run, median of {repeats} runs by wall time (min-max), the runs of every "
+          "implementation and mode interleaved; cpu = CPU ms per update of the measuring "
+          "process and its training workers; foreign load = cores other processes kept busy "
+          "(the training worker processes count as the measured process's own)")
     print(f"  {'agents':>6s} {'implementation':>16s} {'mode':>30s} {'ms/update':>10s} "
-          f"{'agent-updates/s':>24s} {'foreign load (cores)':>21s}")
+          f"{'agent-updates/s':>24s} {'cpu':>7s} {'foreign load (cores)':>21s}")
     modes = _modes(thread_counts)
     best: dict[int, tuple[float, str]] = {}
-    rate: dict[tuple[int, str, str], float] = {}
+    rate: dict[tuple[int, str, str], tuple[float, float]] = {}  # wall, CPU agent-updates/s
     for n in agent_counts:
-        runs: dict[tuple[str, str], list[tuple[float, float]]] = {
+        runs: dict[tuple[str, str], list[tuple[float, float, float]]] = {
             (impl.label, label): [] for impl in implementations for label, _, _ in modes}
         for _ in range(repeats):
             for impl in implementations:
@@ -312,20 +323,23 @@ def training_grid(agent_counts: list[int], thread_counts: list[int], updates: in
         for impl in implementations:
             for label, _, _ in modes:
                 walls = sorted(runs[(impl.label, label)])
-                wall, foreign = walls[len(walls) // 2]
-                rate[(n, impl.label, label)] = n * updates / wall
+                wall, cpu, foreign = walls[len(walls) // 2]
+                rate[(n, impl.label, label)] = (n * updates / wall, n * updates / cpu)
                 if impl is implementations[0] and n * updates / wall > best.get(n, (0.0, ""))[0]:
                     best[n] = (n * updates / wall, label)
-                loads = ", ".join(f"{f:.2f}" for _, f in runs[(impl.label, label)])
+                loads = ", ".join(f"{f:.2f}" for *_, f in runs[(impl.label, label)])
                 print(f"  {n:6d} {impl.label:>16s} {label:>30s} {wall / updates * 1e3:10.2f} "
                       f"{n * updates / wall:8.0f} ({n * updates / walls[-1][0]:5.0f}-"
-                      f"{n * updates / walls[0][0]:5.0f}) {foreign:10.2f} (runs: {loads})")
+                      f"{n * updates / walls[0][0]:5.0f}) {cpu / updates * 1e3:7.2f} "
+                      f"{foreign:10.2f} (runs: {loads})")
         first = implementations[0].label
         for other in implementations[1:]:
-            ratios = [rate[(n, first, label)] / rate[(n, other.label, label)]
+            ratios = [(rate[(n, first, label)][0] / rate[(n, other.label, label)][0],
+                       rate[(n, first, label)][1] / rate[(n, other.label, label)][1])
                       for label, _, _ in modes]
-            print(f"  {first} / {other.label} at {n} agents: " + ", ".join(
-                f"{label} {r:.2f}x" for (label, _, _), r in zip(modes, ratios, strict=True)))
+            print(f"  {first} / {other.label} at {n} agents (wall; CPU time): " + ", ".join(
+                f"{label} {w:.2f}x; {c:.2f}x"
+                for (label, _, _), (w, c) in zip(modes, ratios, strict=True)))
     print(f"\nplain one-by-one baseline (cleanrl layout), {plain_agents} agents x "
           f"{plain_updates} updates each")
     torch.set_flush_denormal(True)  # as protocol.run_study does
@@ -351,7 +365,7 @@ def training_grid(agent_counts: list[int], thread_counts: list[int], updates: in
     fastest = max(plain_rate, key=lambda t: plain_rate[t])
     if plain_agents in agent_counts:
         for impl in implementations:
-            ratios = [rate[(plain_agents, impl.label, label)] / plain_rate[fastest]
+            ratios = [rate[(plain_agents, impl.label, label)][0] / plain_rate[fastest]
                       for label, _, _ in modes]
             print(f"{impl.label}: batched / plain at {plain_agents} agents (plain at its "
                   f"fastest, {fastest} torch thread(s)): " + ", ".join(
