@@ -449,7 +449,8 @@ class DiscreteSAC:
     Notes
     -----
     An update computes the gradients group by group, each group a batched model of at most
-    :data:`_GROUP_BYTES` of activations per layer (24 agents at the default sizes in float32):
+    :data:`_GROUP_BYTES` of activations per layer (24 agents at the default sizes in float32;
+    one group on a GPU):
     on the reference machine (2 MB L2 per core) one group of 96 agents took 63-82 ms per
     update, four groups of 24 32-50 ms and eight of 12 35-45 ms, while at 24 agents one group
     was a little faster than two of 12 (one thread, interleaved runs under the same load).
@@ -485,13 +486,15 @@ class DiscreteSAC:
         """processes that :meth:`train` shards the agents over (:mod:`simstudy.sharding`)"""
         per_agent = (4 * (config.hidden + 1) * config.batch_size
                      * torch.finfo(self.dtype).bits // 8)  # critics + targets, one layer
-        groups = math.ceil(n_agents * per_agent / _GROUP_BYTES)
+        # the groups keep a CPU core's caches warm; on a GPU they would only multiply the
+        # kernel launches (benchmarks/results/gpu_projection.md), so it runs one group
+        groups = math.ceil(n_agents * per_agent / _GROUP_BYTES) if self.device.type == "cpu" \
+            else 1
         bounds = np.linspace(0, n_agents, min(groups, n_agents) + 1).round().astype(int)
         self._parts = [(int(lo), int(hi)) for lo, hi in itertools.pairwise(bounds)]
         """the agent groups ``(lo, hi)``, each computed as one batched model"""
         h, o, a = config.hidden, config.obs_dim, config.n_actions
         self.act_fn = torch.relu if config.activation == "relu" else torch.tanh
-        a = config.n_actions
         eye = torch.eye(a, dtype=self.dtype, device=self.device)
         # the update's lookup table by action: its one-hot and, with dueling heads, the
         # derivative of the head's outputs (advantages, then value) by Q(s, a)

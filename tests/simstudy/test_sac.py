@@ -185,6 +185,17 @@ def test_cuda_agrees_with_cpu(dtype, rtol):
     np.testing.assert_allclose(gpu.probabilities(obs), cpu.probabilities(obs), rtol=rtol)
 
 
+@pytest.mark.gpu
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="needs CUDA")
+def test_a_gpu_model_is_one_group():
+    # the CPU splits 96 agents into 4 groups for its caches; a GPU would only launch 4x the
+    # kernels
+    cfg = SACConfig()
+    rngs = [np.random.default_rng(s) for s in range(96)]
+    assert len(DiscreteSAC(96, cfg, rngs)._parts) == 4
+    assert DiscreteSAC(96, cfg, rngs, device="cuda")._parts == [(0, 96)]
+
+
 def test_same_seed_same_bits_run_to_run():
     cfg = SACConfig(batch_size=64)
 
