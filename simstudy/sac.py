@@ -12,7 +12,9 @@ of the agents' own mean losses, so each agent's gradient is exactly its own and 
 the same agents trained one at a time (``tests/simstudy/test_sac.py``). The gradients are
 written out by hand rather than taken by autograd, so that one stacked forward pass serves
 every loss and the backward passes cover only what needs a gradient; a test checks them
-against autograd.
+against autograd. In the update, tanh is evaluated as ``2 sigmoid(2z) - 1`` (:func:`_hidden`,
+within 1.8e-7 of ``torch.tanh`` in float32), three times as fast on the AMD EPYC machine;
+acting and the saved policies use ``tanh`` itself.
 
 The original code (StavrouNi/hrc_study_tsitosetal, ``scripts/sac_discrete_agent.py``):
 
