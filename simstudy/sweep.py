@@ -32,9 +32,10 @@ Restarting
     folder counts only if its ``simulation.json`` records the task's preset, backend,
     participants and seed (:func:`check_study_identity`; a folder swapped with another, or
     renamed, is an error naming it, never a mislabelled row). Each finished study's rows are
-    kept beside it, tied to the folder's content (:func:`study_fingerprint`) and the versions
-    of simstudy and hrcstats, so that a restart reads them instead of loading the folder again
-    (:func:`kept_rows`); a folder changed since is read again. A restart that finds every
+    kept beside it, tied to the folder's content (:func:`study_fingerprint`), the versions
+    of simstudy and hrcstats and a hash of the code that computes them, so that a restart
+    reads them instead of loading the folder again (:func:`kept_rows`); a folder changed
+    since is read again. A restart that finds every
     study finished starts no cluster. Rerunning the same command after a crash, a kill or a
     lost cluster therefore finishes the sweep, and, since every study is a function of its
     configuration and seed, writes the same ``results.csv`` byte for byte as an uninterrupted
@@ -113,6 +114,7 @@ import uuid
 from collections.abc import Callable, Sequence
 from contextlib import ExitStack, contextmanager
 from dataclasses import dataclass, field
+from functools import cache
 from itertools import product
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal, get_args
@@ -580,7 +582,20 @@ def _versions() -> dict[str, Any]:
     import simstudy
 
     return {"format": SUMMARY_FORMAT, "simstudy": simstudy.__version__,
-            "hrcstats": hrcstats.__version__}
+            "hrcstats": hrcstats.__version__, "code": _analysis_code()}
+
+
+@cache
+def _analysis_code() -> str:
+    """SHA-256 of the code that computes a study's rows: this module and hrcstats' sources
+    (the version numbers alone do not change with every edit)."""
+    import hrcstats
+
+    h = hashlib.sha256(Path(__file__).read_bytes())
+    root = Path(hrcstats.__file__).parent
+    for path in sorted(root.rglob("*.py")):
+        h.update(path.relative_to(root).as_posix().encode() + b"\0" + path.read_bytes())
+    return h.hexdigest()
 
 
 def _summarise_task(task: StudyTask, folder: Path) -> pd.DataFrame:
@@ -607,7 +622,7 @@ def _plain(value: Any) -> Any:
 
 def kept_rows(folder: str | os.PathLike[str], task: StudyTask) -> pd.DataFrame | None:
     """The results rows kept beside a finished study folder, when they are still its rows:
-    written by this simstudy and hrcstats for this task, and the folder unchanged since
+    written by this code of simstudy and hrcstats for this task, and the folder unchanged since
     (:func:`study_fingerprint`); ``None`` otherwise (the rows are then recomputed)."""
     folder = Path(folder)
     try:

@@ -9,6 +9,7 @@ tests/hrcstats/test_robust.py). The sweeps run on a real 2-worker ``distributed.
 
 from __future__ import annotations
 
+import json
 import os
 import shutil
 import signal
@@ -464,3 +465,20 @@ def test_swapped_study_folders_are_errors_naming_them_not_mislabelled_rows(
     assert f"{b} holds the study of " in errors[b.name] and "seed 0, not" in errors[b.name]
     table = _read(out / "results.csv")
     assert (table.loc[table["study"].isin([a.name, b.name]), "status"] == "failed").all()
+
+
+def test_kept_rows_are_tied_to_the_folder_and_the_code(tmp_path):
+    from simstudy.sweep import _summarise_task, kept_rows, summary_path
+
+    task = StudyTask("smoke", "kinematic", None, 1)
+    folder = run_study(task.config(), tmp_path / "studies" / task.name, seed=1)
+    rows = _summarise_task(task, folder)
+    pd.testing.assert_frame_equal(kept_rows(folder, task), rows)
+    assert kept_rows(folder, StudyTask("smoke", "kinematic", None, 2)) is None  # another task
+    record = json.loads(summary_path(folder).read_text())
+    record["code"] = "0" * 64  # rows of other code
+    summary_path(folder).write_text(json.dumps(record))
+    assert kept_rows(folder, task) is None
+    _summarise_task(task, folder)
+    os.utime(folder / "logs" / "S01.mcap", ns=(0, 0))  # a log written again
+    assert kept_rows(folder, task) is None
