@@ -496,6 +496,55 @@ def _evaluate(target: Path, out: Path, partner: str, seed: int, episodes: int, n
 
 
 @app.command()
+def check(
+    studies: Annotated[list[Path], typer.Argument(
+        help="Simulated study folders of one preset, or folders of them (a simstudy sweep's "
+             "folder or its studies/).")],
+    against: Annotated[Path, typer.Option(help="The real study folder (any study folder "
+                                          "hrcstats reads) with the preset's design.")],
+    out: Annotated[Path, typer.Option(help="Output folder: check.csv, draws.csv, check.json, "
+                                      "index.html.")],
+    groups: Annotated[str | None, typer.Option(
+        help="SIMULATED=REAL pairs, the reference first, e.g. NoTL=NoTL,LfD=TL (default: the "
+             "designs' groups in order).")] = None,
+    blocks: Annotated[int | None, typer.Option(
+        help="Compare test blocks 1 to N only (default: all; the studies must have as "
+             "many).")] = None,
+    draws: Annotated[int, typer.Option(help="Simulated studies drawn at the real group sizes "
+                                       f"(at most {MAX_DRAWS:,} without --allow-large).")] = 2000,
+    seed: Annotated[int, typer.Option(help="Seed of the draws.")] = 0,
+    level: Annotated[float, typer.Option(help="Central share counted as inside (0.9: the "
+                                         "5th-95th percentiles).")] = 0.9,
+    scheme: Annotated[str, typer.Option(help="study (a simulated study, then its "
+                                        "participants; default) or pooled.")] = "study",
+    allow_large: Annotated[bool, typer.Option(help=_ALLOW_LARGE)] = False,
+) -> None:
+    """Predictive check: where the real study's block medians, last-block difference and its
+    Mann-Whitney p fall among simulated studies of its group sizes.
+
+    Example: simstudy check sweep/ --against real_followup/ --out check/
+    """
+    _guarded(_check, studies, against, out, groups, blocks, draws, seed, level, scheme,
+             allow_large)
+
+
+def _check(studies: list[Path], against: Path, out: Path, groups: str | None,
+           blocks: int | None, draws: int, seed: int, level: float, scheme: str,
+           allow_large: bool) -> None:
+    from simstudy.check import check_command
+
+    _cap("--draws", draws, MAX_DRAWS, "every draw is a row per group and block of draws.csv",
+         allow_large)
+    result = check_command(studies, against, out, groups=groups, blocks=blocks, draws=draws,
+                           seed=seed, level=level, scheme=scheme)
+    for sentence in result.sentences:
+        typer.echo(sentence)
+    for note in result.notes:
+        typer.echo(f"note: {note}")
+    typer.echo(f"wrote check.csv, draws.csv, check.json and index.html to {out}")
+
+
+@app.command()
 def version() -> None:
     """Print the version of simstudy."""
     typer.echo(__version__)

@@ -461,5 +461,6 @@ def _simulation_record(cfg: StudyConfig, seed: int, records: StudyRecords,
             "demonstrations": {
                 "games": sorted({int(g) for g in demos.get("game", [])}),
                 "transitions": len(demos.get("action", []))},
+            "expert_sessions": kit.expert_sessions,
             "initialised_agents": kit.ranking, "pretraining": kit.pretraining}
     return sim

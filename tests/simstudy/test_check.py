@@ -520,3 +520,23 @@ def test_against_the_real_follow_up(shared_data, real_study_path, tmp_path_facto
     assert t.loc[t["quantity"] == "mann_whitney_p", "real"].iloc[0] == pytest.approx(
         mannwhitneyu(last["NoTL"], last["TL"], method="exact").pvalue)
     assert any("fewer participants than the real NoTL group (4)" in n for n in result.notes)
+
+
+def test_the_check_command_line(folders, tmp_path):
+    from typer.testing import CliRunner
+
+    from simstudy.cli import app
+
+    out = tmp_path / "cli"
+    args = ["check", str(folders["sweep"]), "--against", str(folders["real"]), "--out",
+            str(out), "--draws", "200", "--seed", "3"]
+    done = CliRunner().invoke(app, args)
+    assert done.exit_code == 0, done.output
+    assert "wrote check.csv" in done.output
+    direct = check_command([folders["sweep"]], folders["real"], tmp_path / "direct", draws=200,
+                           seed=3)
+    assert direct.sentences[0] in done.output
+    assert (out / "check.csv").read_bytes() == (tmp_path / "direct" / "check.csv").read_bytes()
+    refused = CliRunner().invoke(app, [*args[:-4], "--draws", "1000000"])
+    assert refused.exit_code == 1 and "--allow-large" in refused.output
+    assert "Traceback" not in refused.output
