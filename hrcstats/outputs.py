@@ -52,6 +52,7 @@ __all__ = [
     "OutputError",
     "check_output_file",
     "check_output_folder",
+    "disk_error_text",
     "output_lock",
     "read_csv",
     "replace_output",
@@ -108,16 +109,21 @@ def _listing(names: Sequence[str]) -> str:
     return shown + (f" and {len(names) - _LISTED} more" if len(names) > _LISTED else "")
 
 
-def _os_error(path: Path, error: OSError) -> OutputError:
-    """An :class:`OSError` met while writing ``path`` as one line naming the folder."""
+def disk_error_text(path: str | os.PathLike[str], error: OSError) -> str:
+    """An :class:`OSError` met while writing ``path`` as one line naming it and saying what to
+    do (a read-only or full disk, an exhausted quota, a permission)."""
     hint = {
         errno.EROFS: "the disk is read-only; choose a folder on a writable disk",
         errno.ENOSPC: "the disk is full; free some space or choose another disk",
         errno.EDQUOT: "the disk quota is exhausted; free some space or choose another disk",
         errno.EACCES: "permission denied; choose a folder you may write",
         errno.EPERM: "permission denied; choose a folder you may write",
-    }.get(error.errno or 0, error.strerror or str(error))
-    return OutputError(f"cannot write {path}: {hint}")
+    }.get(error.errno or 0, error.strerror or type(error).__name__)
+    return f"cannot write {path}: {hint}"
+
+
+def _os_error(path: Path, error: OSError) -> OutputError:
+    return OutputError(disk_error_text(path, error))
 
 
 def _is_home(path: Path) -> bool:

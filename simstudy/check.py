@@ -109,7 +109,7 @@ from hrcstats.plots import group_colors
 from hrcstats.stats import mann_whitney
 from simstudy import __version__
 from simstudy.errors import SimStudyError
-from simstudy.sweep import MW_DV, groups_phrase
+from simstudy.sweep import MW_DV, groups_phrase, study_folders
 
 __all__ = [
     "WRITER",
@@ -261,27 +261,7 @@ def simulated_folders(paths: Sequence[str | os.PathLike[str]]) -> list[Path]:
     SimStudyError
         A path holds no study, or a study folder is given twice.
     """
-    folders: list[Path] = []
-    for p in map(Path, paths):
-        if (p / "study.toml").is_file():
-            folders.append(p)
-            continue
-        inner = p / "studies" if (p / "studies").is_dir() else p
-        found = sorted(s.parent for s in inner.glob("*/study.toml"))
-        if not found:
-            raise SimStudyError(f"{p} is neither a study folder (with study.toml) nor a folder "
-                                "of study folders (such as a simstudy sweep's folder)")
-        folders.extend(found)
-    if not folders:
-        raise SimStudyError("give at least one simulated study folder")
-    seen: dict[Path, Path] = {}
-    for f in folders:
-        key = f.resolve()
-        if key in seen:
-            raise SimStudyError(f"the simulated study {f} is given twice (also as {seen[key]}); "
-                                "each study may enter the check once")
-        seen[key] = f
-    return folders
+    return study_folders(paths, use="the check")
 
 
 # --------------------------------------------------------------------------------------------

@@ -4,7 +4,6 @@ written (:func:`output_errors`) and a size that cannot fit in memory (:func:`che
 
 from __future__ import annotations
 
-import errno
 import os
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -31,15 +30,11 @@ def output_errors() -> Iterator[None]:
 
 
 def disk_error(path: str | os.PathLike[str], error: OSError) -> SimStudyError:
-    """An :class:`OSError` met while writing ``path`` as one line that says what to do."""
-    hint = {
-        errno.EROFS: "the disk is read-only; choose a folder on a writable disk",
-        errno.ENOSPC: "the disk is full; free some space or choose another disk",
-        errno.EDQUOT: "the disk quota is exhausted; free some space or choose another disk",
-        errno.EACCES: "permission denied; choose a folder you may write",
-        errno.EPERM: "permission denied; choose a folder you may write",
-    }.get(error.errno or 0, error.strerror or type(error).__name__)
-    return SimStudyError(f"cannot write {path}: {hint}")
+    """An :class:`OSError` met while writing ``path`` as one line that says what to do
+    (:func:`hrcstats.outputs.disk_error_text`)."""
+    from hrcstats.outputs import disk_error_text
+
+    return SimStudyError(disk_error_text(path, error))
 
 
 def available_memory() -> int:

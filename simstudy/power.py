@@ -68,7 +68,7 @@ from hrcstats import HrcStatsError
 from hrcstats.outputs import MARKER, check_output_folder, replace_output, write_csv
 from hrcstats.stats import mann_whitney, robust_mixed_anova
 from simstudy.errors import SimStudyError, check_memory, output_errors
-from simstudy.sweep import ANOVA_DV, MW_DV, TR, groups_phrase, study_blocks
+from simstudy.sweep import ANOVA_DV, MW_DV, TR, groups_phrase, study_blocks, study_folders
 
 __all__ = [
     "POOL",
@@ -207,22 +207,7 @@ def pool_from_studies(paths: Sequence[str | os.PathLike[str]], *,
     SimStudyError
         A path holds no study, the studies do not share one design, or the groups are not two.
     """
-    folders: list[Path] = []
-    for p in map(Path, paths):
-        if (p / "study.toml").is_file():
-            folders.append(p)
-            continue
-        inner = p / "studies" if (p / "studies").is_dir() else p
-        found = sorted(s.parent for s in inner.glob("*/study.toml"))
-        if not found:
-            raise SimStudyError(f"{p} is neither a study folder (with study.toml) nor a folder "
-                                "of study folders")
-        folders.extend(found)
-    if not folders:
-        raise SimStudyError("give at least one study folder for the pool")
-    if len({f.resolve() for f in folders}) != len(folders):
-        raise SimStudyError("a study folder is given twice for the pool; each participant may "
-                            "enter it once")
+    folders = study_folders(paths, use="the pool")
     names = [f.name for f in folders]
     twice = sorted({n for n in names if names.count(n) > 1})
     if twice:

@@ -371,6 +371,39 @@ class SweepGrid:
 # One study's rows of the results table
 
 
+def study_folders(paths: Sequence[str | os.PathLike[str]], *, use: str) -> list[Path]:
+    """The study folders of ``paths``: study folders themselves, or folders holding study
+    folders (a sweep's folder, its ``studies/`` folder), whose studies are taken in name order.
+    ``use`` names what they are for in the errors ("the check", "the pool").
+
+    Raises
+    ------
+    SimStudyError
+        A path holds no study, none is given, or a study folder is given twice.
+    """
+    folders: list[Path] = []
+    for p in map(Path, paths):
+        if (p / "study.toml").is_file():
+            folders.append(p)
+            continue
+        inner = p / "studies" if (p / "studies").is_dir() else p
+        found = sorted(s.parent for s in inner.glob("*/study.toml"))
+        if not found:
+            raise SimStudyError(f"{p} is neither a study folder (with study.toml) nor a folder "
+                                "of study folders (such as a simstudy sweep's folder)")
+        folders.extend(found)
+    if not folders:
+        raise SimStudyError(f"give at least one study folder for {use}")
+    seen: dict[Path, Path] = {}
+    for f in folders:
+        key = f.resolve()
+        if key in seen:
+            raise SimStudyError(f"the study {f} is given twice (also as {seen[key]}); each "
+                                f"study may enter {use} once")
+        seen[key] = f
+    return folders
+
+
 def study_blocks(path: str | os.PathLike[str]) -> tuple[pd.DataFrame, tuple[str, ...], int]:
     """The test blocks of a finished study, as the report derives them.
 

@@ -117,6 +117,7 @@ def test_a_valid_policy_still_loads(tmp_path):
 # ---------------------------------------------------------------------------------- helpers
 torch = pytest.importorskip("torch")
 
+from _cli_support import one_line_error  # noqa: E402
 from typer.testing import CliRunner  # noqa: E402
 
 from simstudy.checkpoint import CheckpointError  # noqa: E402
@@ -125,16 +126,6 @@ from simstudy.evaluate import evaluate  # noqa: E402
 from simstudy.protocol import checkpoint_folder, preset, run_study  # noqa: E402
 
 SMOKE = ["--preset", "smoke", "--backend", "kinematic"]
-
-
-def _one_line_error(result, *parts: str) -> str:
-    assert result.exit_code == 1, result.output
-    assert result.exception is None or isinstance(result.exception, SystemExit), result.output
-    lines = [line for line in result.output.strip().splitlines() if "━" not in line]
-    assert len(lines) == 1 and lines[0].startswith("error: "), result.output
-    for part in parts:
-        assert part in lines[0], result.output
-    return lines[0]
 
 
 @pytest.fixture(scope="module")
@@ -281,7 +272,7 @@ def test_evaluate_never_loads_a_policy_from_outside_the_study(tmp_path, smoke_st
      "--seed must be a whole number >= 0"),
 ])
 def test_sizes_beyond_the_caps_are_refused_before_any_work(tmp_path, args, message):
-    _one_line_error(CliRunner().invoke(app, [*args, "--out", str(tmp_path / "x")]), message)
+    one_line_error(CliRunner().invoke(app, [*args, "--out", str(tmp_path / "x")]), message)
     assert list(tmp_path.iterdir()) == []
 
 
@@ -289,16 +280,16 @@ def test_episodes_beyond_the_cap_and_beyond_memory(tmp_path):
     save_npz(tmp_path / "p.npz", _policy_arrays())
     args = ["evaluate", str(tmp_path / "p.npz"), "--episodes", "100000000", "--out",
             str(tmp_path / "e")]
-    _one_line_error(CliRunner().invoke(app, args),
+    one_line_error(CliRunner().invoke(app, args),
                     "--episodes 100,000,000 is above the cap of 10,000")
-    _one_line_error(CliRunner().invoke(app, [*args, "--allow-large"]), "of memory, more than")
+    one_line_error(CliRunner().invoke(app, [*args, "--allow-large"]), "of memory, more than")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["p.npz"]
 
 
 def test_draws_and_n_beyond_memory_are_refused_before_drawing(smoke_study, tmp_path):
     base = ["power", "--pool-from", str(smoke_study), "--groups", "NoTL,LfD", "--allow-large",
             "--out", str(tmp_path / "p")]
-    _one_line_error(CliRunner().invoke(app, [*base, "--n", "100000"]), "of memory, more than")
-    _one_line_error(CliRunner().invoke(app, [*base, "--n", "4", "--draws", "100000000000"]),
+    one_line_error(CliRunner().invoke(app, [*base, "--n", "100000"]), "of memory, more than")
+    one_line_error(CliRunner().invoke(app, [*base, "--n", "4", "--draws", "100000000000"]),
                     "of memory, more than")
     assert list(tmp_path.iterdir()) == []

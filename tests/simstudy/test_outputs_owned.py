@@ -20,6 +20,8 @@ from typer.testing import CliRunner
 
 pytest.importorskip("torch")
 
+from _cli_support import one_line_error
+
 from simstudy.cli import app
 from simstudy.errors import SimStudyError
 from simstudy.policy import Policy
@@ -37,17 +39,6 @@ def _tree(root: Path) -> dict[str, bytes | None]:
 def _files(folder: Path) -> dict[str, bytes]:
     return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
             if p.is_file()}
-
-
-def _one_line_error(result, *parts: str) -> str:
-    assert result.exit_code == 1, result.output
-    assert result.exception is None or isinstance(result.exception, SystemExit), result.output
-    lines = [line for line in result.output.strip().splitlines()
-             if "━" not in line]  # a run's progress bar may stand before the error
-    assert len(lines) == 1 and lines[0].startswith("error: "), result.output
-    for part in parts:
-        assert part in lines[0], result.output
-    return lines[0]
 
 
 @pytest.fixture(scope="module")
@@ -84,10 +75,10 @@ def test_run_leaves_sibling_folders_named_like_its_old_temporaries_alone(tmp_pat
 
 def test_run_refuses_the_current_folder_in_one_line(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    _one_line_error(CliRunner().invoke(app, ["run", *SMOKE, "--out", "."]),
+    one_line_error(CliRunner().invoke(app, ["run", *SMOKE, "--out", "."]),
                     "is the current folder")
     (tmp_path / "notes.txt").write_text("x")
-    _one_line_error(CliRunner().invoke(app, ["run", *SMOKE, "--out", "."]),
+    one_line_error(CliRunner().invoke(app, ["run", *SMOKE, "--out", "."]),
                     "is the current folder")
     assert _tree(tmp_path) == {"notes.txt": b"x"}
 
@@ -108,7 +99,7 @@ def test_run_on_its_finished_study_says_so_and_exits_0(smoke_study):
     assert result.exit_code == 0, result.output
     assert result.output.strip() == (f"already finished: {smoke_study} holds this study (preset "
                                      "smoke, seed 5, kinematic physics); nothing to do")
-    _one_line_error(CliRunner().invoke(app, ["run", *SMOKE, "--seed", "6", "--out",
+    one_line_error(CliRunner().invoke(app, ["run", *SMOKE, "--seed", "6", "--out",
                                              str(smoke_study)]),
                     "already holds a study of another configuration, seed or simstudy version")
     assert _files(smoke_study) == before
@@ -140,7 +131,7 @@ def test_a_read_only_disk_is_one_line_and_leaves_no_folder(tmp_path, monkeypatch
     monkeypatch.setattr(writer, "write_mcap_log", read_only)
     result = CliRunner().invoke(app, ["run", *SMOKE, "--participants", "1", "--out",
                                       str(tmp_path / "s")])
-    _one_line_error(result, f"cannot write {tmp_path / 's'}: the disk is read-only")
+    one_line_error(result, f"cannot write {tmp_path / 's'}: the disk is read-only")
     # the run's checkpoint is kept (a rerun on a writable disk resumes); no folder half-written
     assert sorted(p.name for p in tmp_path.iterdir()) == [".s.simstudy-partial"]
 
@@ -201,7 +192,7 @@ def test_evaluate_never_replaces_a_folder_it_did_not_write(tmp_path, policy_file
     (proj / "thesis.tex").write_text("my thesis")
     (proj / "evaluation.json").write_text("{}")  # looked like an earlier evaluation
     before = _tree(tmp_path)
-    line = _one_line_error(CliRunner().invoke(app, ["evaluate", str(policy_file), "--episodes",
+    line = one_line_error(CliRunner().invoke(app, ["evaluate", str(policy_file), "--episodes",
                                                     "2", "--noise-cm", "1", "--out",
                                                     str(proj)]),
                            "holds entries simstudy evaluate did not write")
@@ -222,7 +213,7 @@ def test_evaluate_rewrites_its_own_folder_and_never_its_input(tmp_path, smoke_st
         "evaluation.json", "index.html", "initial_state.csv", "robustness.csv"]
     before = _tree(smoke_study.parent)
     for target in (smoke_study, smoke_study.parent):
-        _one_line_error(CliRunner().invoke(app, ["evaluate", str(smoke_study), *args, "--out",
+        one_line_error(CliRunner().invoke(app, ["evaluate", str(smoke_study), *args, "--out",
                                                  str(target)]), "input")
     assert _tree(smoke_study.parent) == before
 
@@ -250,7 +241,7 @@ def test_sweep_refuses_a_folder_it_did_not_write_before_any_work(tmp_path):
     (proj / "results.csv").write_text("my results\n")
     (proj / "sweep.toml").write_text("# my notes\n")
     before = _tree(tmp_path)
-    _one_line_error(CliRunner().invoke(app, ["sweep", "--preset", "smoke", "--out", str(proj)]),
+    one_line_error(CliRunner().invoke(app, ["sweep", "--preset", "smoke", "--out", str(proj)]),
                     "holds entries simstudy sweep did not write (results.csv, sweep.toml)")
     assert _tree(tmp_path) == before
 
@@ -262,10 +253,10 @@ def test_an_unreachable_scheduler_fails_at_once_and_writes_nothing(tmp_path):
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
     out = tmp_path / "sweep"
-    _one_line_error(CliRunner().invoke(app, ["sweep", "--preset", "smoke", "--out", str(out),
+    one_line_error(CliRunner().invoke(app, ["sweep", "--preset", "smoke", "--out", str(out),
                                              "--scheduler", f"tcp://127.0.0.1:{port}"]),
                     f"cannot connect to the dask scheduler at 'tcp://127.0.0.1:{port}'")
-    _one_line_error(CliRunner().invoke(app, ["sweep", "--preset", "smoke", "--out", str(out),
+    one_line_error(CliRunner().invoke(app, ["sweep", "--preset", "smoke", "--out", str(out),
                                              "--scheduler", "nope"]),
                     "--scheduler must be the address of a dask scheduler")
     assert list(tmp_path.iterdir()) == []
@@ -283,12 +274,12 @@ def test_sweep_backend_both_is_what_its_help_says(tmp_path):
 # ----------------------------------------------------------------------------- simstudy power
 def test_power_checks_its_output_before_any_work(tmp_path, smoke_study):
     (tmp_path / "power.csv").write_text("a file\n")
-    _one_line_error(CliRunner().invoke(app, ["power", "--pool-from", str(tmp_path / "nowhere"),
+    one_line_error(CliRunner().invoke(app, ["power", "--pool-from", str(tmp_path / "nowhere"),
                                              "--n", "2", "--out", str(tmp_path / "power.csv")]),
                     "is a file")
     before = _tree(smoke_study.parent)
     for out in (smoke_study, smoke_study.parent):  # never into the pool's studies
-        _one_line_error(CliRunner().invoke(app, ["power", "--pool-from", str(smoke_study),
+        one_line_error(CliRunner().invoke(app, ["power", "--pool-from", str(smoke_study),
                                                  "--n", "2", "--out", str(out)]), "input")
     assert _tree(smoke_study.parent) == before
 
@@ -307,6 +298,6 @@ def test_power_writes_its_folder_and_rewrites_only_its_own(tmp_path, smoke_study
         (out / ".pool.hrcstats-lock").write_text("")
     assert (out / ".hrcstats-output.json").is_file() and (out / "power.csv").is_file()
     (out / "notes.md").write_text("mine")
-    _one_line_error(CliRunner().invoke(app, [*args, "--out", str(out)]), "notes.md")
+    one_line_error(CliRunner().invoke(app, [*args, "--out", str(out)]), "notes.md")
     assert (out / "notes.md").read_text() == "mine"
     assert json.loads((out / ".hrcstats-output.json").read_text())["writer"] == "simstudy power"
