@@ -65,7 +65,8 @@ def _games(run: Path, phase: str) -> list[pd.DataFrame]:
     games = pd.read_csv(run / "data" / ("data.csv" if phase == "train" else "test_data.csv"))
     steps = pd.read_csv(run / "data" / ("rl_data.csv" if phase == "train" else "rl_test_data.csv"))
     out, row = [], 0
-    for rewards, n in zip(games["Rewards"], games["Episodes Duration in Timesteps"]):
+    for rewards, n in zip(games["Rewards"], games["Episodes Duration in Timesteps"],
+                          strict=True):
         n = int(n)
         out.append(steps.iloc[row: row + n].assign(won=rewards != -150))
         row += n + 1
@@ -119,8 +120,8 @@ def main() -> None:
     ap.add_argument("--simulated", type=Path, default=None)
     args = ap.parse_args()
     import torch
-
     from calibration import _shared
+
     from simstudy.config import preset
     from simstudy.sac import DiscreteSAC
 
@@ -134,10 +135,11 @@ def main() -> None:
     rngs = [np.random.default_rng(np.random.SeedSequence([2026, k])) for k in range(n)]
     model = DiscreteSAC(n, cfg, rngs)
     owner = [names[k // args.inits] for k in range(n)]
-    print(f"# {' '.join(sys.argv)}  (commit {os.popen('git -C ' + str(REPO) + ' rev-parse --short HEAD').read().strip()})")
-    print(f"# the simulator's DiscreteSAC ({cfg.activation}, target entropy {cfg.entropy_target:.2f}"
-          f" nats, {args.updates} updates per session), {args.inits} initialisations per "
-          "participant, trained on that participant's real training games")
+    commit = os.popen(f"git -C {REPO} rev-parse --short HEAD").read().strip()
+    print(f"# {' '.join(sys.argv)}  (commit {commit})")
+    print(f"# the simulator's DiscreteSAC ({cfg.activation}, target entropy "
+          f"{cfg.entropy_target:.2f} nats, {args.updates} updates per session), {args.inits} "
+          "initialisations per participant, trained on that participant's real training games")
     rows = []
     t0 = time.perf_counter()
     for session in range(1, 8):
@@ -167,7 +169,8 @@ def main() -> None:
                          "learned_drive_mean": float(np.mean(learned)),
                          "learned_drive_min": float(np.min(learned)),
                          "learned_drive_max": float(np.max(learned)),
-                         "alpha_mean": float(np.mean(stats.alpha[[k for k in range(n) if owner[k] == p]]))})
+                         "alpha_mean": float(np.mean(
+                             stats.alpha[[k for k in range(n) if owner[k] == p]]))})
         print(f"# session {session} done ({time.perf_counter() - t0:.0f} s)", flush=True)
     table = pd.DataFrame(rows)
     pd.set_option("display.width", 200)

@@ -80,7 +80,7 @@ Examples
 The lead's command line (``simstudy check``) calls :func:`check_command`; in Python::
 
     result = predictive_check(["sweep/"], "real_followup/", draws=2000, seed=0)
-    write_check(result, "check/")    # check.csv, check.json, draws.csv, index.html
+    write_check(result, "check/")    # check.csv, check.json, draws.csv, studies.csv, index.html
 """
 
 from __future__ import annotations
@@ -164,7 +164,12 @@ class StudyScores:
     participant did not play that block"""
     simulation: dict[str, Any] = field(default_factory=dict)
     """what the study's ``simulation.json`` says of it (``preset``, ``backend``, ``seed``,
-    ``simstudy``: the version); empty for a study without one (a real study)"""
+    ``simstudy``: the version; ``pretraining``: per transfer group its LfD pre-training's
+    ``bounded``, ``alpha`` and ``critic_loss``); empty for a study without one (a real study)"""
+    wall_share: dict[str, np.ndarray] = field(default_factory=dict)
+    """per group: (participants, test blocks) array of the share of the block's test steps
+    with the end effector within :data:`WALL_MARGIN_M` of a wall of the agent's axis (x); NaN
+    where a participant has no step rows for the block"""
 
     @property
     def sizes(self) -> dict[str, int]:
@@ -185,10 +190,37 @@ class StudyScores:
                                            MW_DV])
 
 
+WALL_MARGIN_M = 0.005
+"""How close to a wall of the agent's axis (x) the end effector counts as *at the wall* (m):
+an agent that keeps pushing into a wall holds the EE there (the original game stops the axis
+0.01 s of travel before the wall)."""
+
+
+def _pretraining_record(data: Any) -> dict[str, dict[str, Any]]:
+    """Per group, ``bounded``, ``alpha`` and ``critic_loss`` of ``transfer.pretraining``, each
+    only when it has the expected type."""
+    if not isinstance(data, dict):
+        return {}
+    out: dict[str, dict[str, Any]] = {}
+    for group, stats in data.items():
+        if not isinstance(group, str) or not isinstance(stats, dict):
+            continue
+        entry: dict[str, Any] = {}
+        if isinstance(stats.get("bounded"), bool):
+            entry["bounded"] = stats["bounded"]
+        for key in ("alpha", "critic_loss"):
+            v = stats.get(key)
+            if isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v):
+                entry[key] = float(v)
+        if entry:
+            out[group] = entry
+    return out
+
+
 def _simulation_record(folder: Path) -> dict[str, Any]:
-    """``preset, backend, seed, simstudy`` from ``folder/simulation.json``, each only when it
-    has the expected type; empty when there is no readable record (its content is never
-    shown)."""
+    """``preset, backend, seed, simstudy`` and the LfD ``pretraining`` statistics from
+    ``folder/simulation.json``, each only when it has the expected type; empty when there is
+    no readable record (its content is never shown)."""
     try:
         data = json.loads((folder / "simulation.json").read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, ValueError):
@@ -200,8 +232,37 @@ def _simulation_record(folder: Path) -> dict[str, Any]:
     found = {"preset": config.get("name"), "backend": config.get("backend"),
              "seed": data.get("seed"), "simstudy": data.get("simstudy")}
     kinds = {"preset": str, "backend": str, "seed": int, "simstudy": str}
-    return {k: v for k, v in found.items()
-            if isinstance(v, kinds[k]) and not isinstance(v, bool)}
+    record = {k: v for k, v in found.items()
+              if isinstance(v, kinds[k]) and not isinstance(v, bool)}
+    transfer = data.get("transfer")
+    pretraining = _pretraining_record(transfer.get("pretraining")
+                                      if isinstance(transfer, dict) else None)
+    if pretraining:
+        record["pretraining"] = pretraining
+    return record
+
+
+def _wall_shares(study: Any, groups: Sequence[str], participants: dict[str, tuple[str, ...]],
+                 n_blocks: int) -> dict[str, np.ndarray]:
+    """Per group, (participants, blocks): the share of test steps at a wall of the agent's
+    axis (see :attr:`StudyScores.wall_share`)."""
+    lo, hi = study.design.workspace[0]
+    steps = study.steps
+    steps = steps[steps["phase"] == "test"]
+    at = ((steps["x"] < lo + WALL_MARGIN_M) | (steps["x"] > hi - WALL_MARGIN_M))
+    share = (steps.assign(at=at.to_numpy(), participant=steps["participant"].astype(str))
+             .groupby(["participant", "block"], observed=True)["at"].mean())
+    out = {}
+    for g in groups:
+        table = np.full((len(participants[g]), n_blocks), np.nan)
+        for i, pid in enumerate(participants[g]):
+            if pid in share.index.get_level_values(0):
+                part = share.loc[pid]
+                blocks = part.index.to_numpy(dtype=int)
+                keep = (blocks >= 1) & (blocks <= n_blocks)
+                table[i, blocks[keep] - 1] = part.to_numpy(dtype=float)[keep]
+        out[g] = table
+    return out
 
 
 def study_scores(path: str | os.PathLike[str], *, role: str = "study") -> StudyScores:
@@ -249,7 +310,8 @@ def study_scores(path: str | os.PathLike[str], *, role: str = "study") -> StudyS
                        groups=groups,
                        block_labels=tuple(labels.get(b, str(b)) for b in range(1, n_blocks + 1)),
                        participants=participants, scores=scores,
-                       simulation=_simulation_record(study.root))
+                       simulation=_simulation_record(study.root),
+                       wall_share=_wall_shares(study, groups, participants, n_blocks))
 
 
 def simulated_folders(paths: Sequence[str | os.PathLike[str]]) -> list[Path]:
@@ -296,7 +358,18 @@ class CheckResult:
         group, simulated_group, inside, of`` (blocks or values inside the central band, of how
         many), ``outside`` (the blocks outside, with below/above and the percentile).
     sentences
-        The summary in words, for the page and the command line.
+        The summary in words, for the page and the command line (the studies' sentences
+        last).
+    studies
+        One row per study and compared group, the real study first: ``study``, ``role``
+        (``real`` or ``simulated``), ``seed``, ``backend``, ``group`` (the real group's name)
+        and ``study_group`` (the study's), ``participants``; ``last_block_median``;
+        ``difference`` (the group's last-block median minus the reference group's; empty for
+        the reference) and ``ahead`` (difference > 0); ``wall_share`` (the mean over the
+        group's participants and the test blocks from the second on of the share of test
+        steps at a wall of the agent's axis; empty without step rows); and, where the study's
+        ``simulation.json`` records the group's LfD pre-training, ``pretraining_bounded``,
+        ``pretraining_alpha`` and ``pretraining_critic_loss``.
     groups
         The (simulated, real) group pairs, the reference first.
     block_labels
@@ -316,6 +389,7 @@ class CheckResult:
     samples: pd.DataFrame
     summary: pd.DataFrame
     sentences: tuple[str, ...]
+    studies: pd.DataFrame
     groups: tuple[tuple[str, str], ...]
     block_labels: tuple[str, ...]
     real: StudyScores
@@ -603,12 +677,87 @@ def check_scores(simulated: Sequence[StudyScores], real: StudyScores, *,
     labels = real.block_labels[:k]
     table = _table(pairs, labels, pools, real_scores, medians, p_values, real_p, level)
     summary, sentences = _summary(table, level)
+    studies = _studies_table(simulated, real, pairs, k)
     return CheckResult(table=table, samples=_samples(simulated, drawn, medians, p_values, pairs),
-                       summary=summary, sentences=sentences, groups=pairs,
+                       summary=summary, sentences=sentences + _study_sentences(studies, pairs),
+                       studies=studies, groups=pairs,
                        block_labels=tuple(labels), real=real, simulated=tuple(simulated),
                        notes=_notes(simulated, real, pairs, [len(x) for x in real_scores], k,
                                     scheme, mw, real_mw),
                        draws=int(draws), seed=int(seed), level=float(level), scheme=scheme)
+
+
+STUDY_COLUMNS = ("study", "role", "seed", "backend", "group", "study_group", "participants",
+                 "last_block_median", "difference", "ahead", "wall_share",
+                 "pretraining_bounded", "pretraining_alpha", "pretraining_critic_loss")
+"""The columns of :attr:`CheckResult.studies`."""
+
+
+def _studies_table(simulated: Sequence[StudyScores], real: StudyScores,
+                   pairs: Sequence[tuple[str, str]], k: int) -> pd.DataFrame:
+    """:attr:`CheckResult.studies`: per study and group, what decides the study's transfer
+    regime (its last-block lead, the agents at a wall, the pre-training)."""
+    rows = []
+    for role, study, column in [("real", real, 1), *(("simulated", s, 0) for s in simulated)]:
+        names = [pair[column] for pair in pairs]
+        last = {g: float(np.median(study.scores[g][:, k - 1])) for g in names}
+        pretraining = study.simulation.get("pretraining", {})
+        for (_, b), g in zip(pairs, names, strict=True):
+            wall = study.wall_share.get(g)
+            later = wall[:, 1:k] if wall is not None and k > 1 else np.full((1, 1), np.nan)
+            diff = last[g] - last[names[0]] if g != names[0] else math.nan
+            stats = pretraining.get(g, {})
+            rows.append({
+                "study": study.name, "role": role, "seed": study.simulation.get("seed"),
+                "backend": study.simulation.get("backend"), "group": b, "study_group": g,
+                "participants": len(study.participants[g]), "last_block_median": last[g],
+                "difference": diff, "ahead": None if math.isnan(diff) else bool(diff > 0),
+                "wall_share": (float(np.nanmean(later)) if np.isfinite(later).any()
+                               else math.nan),
+                "pretraining_bounded": stats.get("bounded"),
+                "pretraining_alpha": stats.get("alpha", math.nan),
+                "pretraining_critic_loss": stats.get("critic_loss", math.nan)})
+    table = pd.DataFrame(rows, columns=list(STUDY_COLUMNS))
+    return table.astype({"seed": "Int64", "ahead": "boolean", "pretraining_bounded": "boolean"})
+
+
+def _percent_range(values: pd.Series) -> str:
+    v = values.dropna().to_numpy(dtype=float) * 100
+    return f"{v.min():.1f}-{v.max():.1f} % (median {np.median(v):.1f} %)"
+
+
+def _study_sentences(studies: pd.DataFrame, pairs: Sequence[tuple[str, str]]
+                     ) -> tuple[str, ...]:
+    """The per-study regime in words: leads, agents at a wall, pre-trainings."""
+    sim = studies[studies["role"] == "simulated"]
+    real = studies[studies["role"] == "real"].set_index("group")
+    m = sim["study"].nunique()
+    out = []
+    a0 = pairs[0][0]
+    for a, b in pairs[1:]:
+        s = sim[sim["study_group"] == a]
+        d = float(real.loc[b, "difference"])
+        out.append(f"simulated {a} ahead of {a0} in the last block in "
+                   f"{int(s['ahead'].fillna(False).sum())} of {m} studies (differences "
+                   f"{s['difference'].min():.1f} to {s['difference'].max():.1f}); the real "
+                   f"{b} group is {'ahead' if d > 0 else 'not ahead'} ({d:+.1f})")
+    for a, b in pairs:
+        s = sim[sim["study_group"] == a]
+        if s["wall_share"].notna().any():
+            r = real.loc[b, "wall_share"]
+            real_text = "no step rows" if pd.isna(r) else f"{100 * float(r):.1f} %"
+            out.append(f"test steps at a wall of the agent's axis from test block 2 on, "
+                       f"simulated {a}: {_percent_range(s['wall_share'])} over the studies; "
+                       f"real {b}: {real_text}")
+        known = s[s["pretraining_bounded"].notna()]
+        if len(known):
+            out.append(f"{a}'s pre-training ended bounded in "
+                       f"{int(known['pretraining_bounded'].sum())} of {len(known)} "
+                       f"studies (temperature {known['pretraining_alpha'].min():.2f}-"
+                       f"{known['pretraining_alpha'].max():.2f}, critic loss "
+                       f"{known['pretraining_critic_loss'].min():.1f}-"
+                       f"{known['pretraining_critic_loss'].max():.1f})")
+    return tuple(out)
 
 
 def _distinct(simulated: Sequence[StudyScores], real: StudyScores) -> None:
@@ -993,6 +1142,7 @@ def _record(result: CheckResult) -> dict[str, Any]:
         "real": _study_entry(result.real),
         "simulated": [_study_entry(s) for s in result.simulated],
         "summary": result.summary.to_dict(orient="records"),
+        "studies": result.studies.to_dict(orient="records"),
         "sentences": list(result.sentences), "notes": list(result.notes),
     })
 
@@ -1068,18 +1218,35 @@ def _page(result: CheckResult, figures: Sequence[tuple[str, bytes]]) -> str:
                       ("real", "sim_low", "sim_q25", "sim_median", "sim_q75", "sim_high"))
             + f"<td>{_fmt(r['percentile'], 1)}</td><td class=\"text\">{inside}</td>"
             f"<td>{int(r['studies'])}</td><td>{int(r['participants'])}</td></tr>")
-    out += ["</tbody></table>", "<h2>Simulated studies</h2>", "<table>",
-            '<thead><tr><th class="text">study</th><th class="text">preset</th>'
-            '<th class="text">backend</th><th>seed</th><th class="text">participants</th>'
+    out += ["</tbody></table>", "<h2>Studies</h2>",
+            "<p>Per study and group: the last-block median, its difference from the reference "
+            "group, the share of test steps at a wall of the agent's axis from test block 2 on "
+            f"(within {1000 * WALL_MARGIN_M:g} mm), and the LfD pre-training where the study "
+            "records one (bounded: temperature and critic loss within the simulator's "
+            "bounds).</p>", "<table>",
+            '<thead><tr><th class="text">study</th><th class="text">role</th>'
+            '<th class="text">backend</th><th>seed</th><th class="text">group</th><th>n</th>'
+            "<th>last-block median</th><th>difference</th><th>at a wall</th>"
+            '<th class="text">pre-training</th><th>temperature</th><th>critic loss</th>'
             '<th class="text">folder</th></tr></thead>', "<tbody>"]
-    for s in result.simulated:
-        sim = s.simulation
-        sizes = ", ".join(f"{n} {g}" for g, n in s.sizes.items())
-        out.append(f'<tr><td class="text">{e(s.name)}</td>'
-                   f'<td class="text">{e(str(sim.get("preset", "")))}</td>'
-                   f'<td class="text">{e(str(sim.get("backend", "")))}</td>'
-                   f'<td>{e(str(sim.get("seed", "")))}</td><td class="text">{e(sizes)}</td>'
-                   f'<td class="text"><code>{e(str(s.path))}</code></td></tr>')
+    paths = {result.real.name: result.real.path, **{s.name: s.path for s in result.simulated}}
+    for _, r in result.studies.iterrows():
+        bounded = r["pretraining_bounded"]
+        pre = "" if pd.isna(bounded) else ("bounded" if bounded else "not bounded")
+        css = ' class="outside"' if pre == "not bounded" else ""
+        wall = r["wall_share"]
+        out.append(f'<tr{css}><td class="text">{e(str(r["study"]))}</td>'
+                   f'<td class="text">{e(str(r["role"]))}</td>'
+                   f'<td class="text">{e(str(r["backend"] or ""))}</td>'
+                   f'<td>{"" if pd.isna(r["seed"]) else int(r["seed"])}</td>'
+                   f'<td class="text">{e(str(r["study_group"]))}</td>'
+                   f'<td>{int(r["participants"])}</td>'
+                   f'<td>{_fmt(r["last_block_median"], 1)}</td>'
+                   f'<td>{_fmt(r["difference"], 1)}</td>'
+                   f'<td>{"&ndash;" if pd.isna(wall) else f"{100 * float(wall):.1f} %"}</td>'
+                   f'<td class="text">{pre}</td><td>{_fmt(r["pretraining_alpha"], 2)}</td>'
+                   f'<td>{_fmt(r["pretraining_critic_loss"], 1)}</td>'
+                   f'<td class="text"><code>{e(str(paths[str(r["study"])]))}</code></td></tr>')
     out += ["</tbody></table>",
             "<h2>Method</h2>",
             "<p>Each participant's block mean score is the mean of reward sum + 150 over the "
@@ -1095,13 +1262,15 @@ def _page(result: CheckResult, figures: Sequence[tuple[str, bytes]]) -> str:
             "uncertainty of the real study's own values; a broad band contains almost "
             "anything, so read the percentiles beside the counts.</p>",
             f"<p>Written by {e(WRITER)} (simstudy {e(__version__)}); the same studies and seed "
-            "give the same page. Tables: check.csv, draws.csv; settings: check.json.</p>",
+            "give the same page. Tables: check.csv, draws.csv, studies.csv; settings: "
+            "check.json.</p>",
             "</body>", "</html>"]
     return "\n".join(out) + "\n"
 
 
 def write_check(result: CheckResult, out: str | os.PathLike[str]) -> Path:
     """Write the check's folder: ``check.csv`` (the table), ``draws.csv`` (every draw),
+    ``studies.csv`` (:attr:`CheckResult.studies`),
     ``check.json`` (settings, studies, summary) and ``index.html`` (self-contained: the
     figures embedded as SVG, no network).
 
@@ -1121,6 +1290,7 @@ def write_check(result: CheckResult, out: str | os.PathLike[str]) -> Path:
             page = _page(result, _figures(result))
             write_csv(result.table, tmp / "check.csv", index=False)
             write_csv(result.samples, tmp / "draws.csv", index=False)
+            write_csv(result.studies, tmp / "studies.csv", index=False)
             (tmp / "check.json").write_text(record, encoding="utf-8", newline="")
             (tmp / "index.html").write_text(page, encoding="utf-8", newline="")
     except HrcStatsError as e:

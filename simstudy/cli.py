@@ -502,8 +502,8 @@ def check(
              "folder or its studies/).")],
     against: Annotated[Path, typer.Option(help="The real study folder (any study folder "
                                           "hrcstats reads) with the preset's design.")],
-    out: Annotated[Path, typer.Option(help="Output folder: check.csv, draws.csv, check.json, "
-                                      "index.html.")],
+    out: Annotated[Path, typer.Option(help="Output folder: check.csv, draws.csv, studies.csv, "
+                                      "check.json, index.html.")],
     groups: Annotated[str | None, typer.Option(
         help="SIMULATED=REAL pairs, the reference first, e.g. NoTL=NoTL,LfD=TL (default: the "
              "designs' groups in order).")] = None,
@@ -541,7 +541,7 @@ def _check(studies: list[Path], against: Path, out: Path, groups: str | None,
         typer.echo(sentence)
     for note in result.notes:
         typer.echo(f"note: {note}")
-    typer.echo(f"wrote check.csv, draws.csv, check.json and index.html to {out}")
+    typer.echo(f"wrote check.csv, draws.csv, studies.csv, check.json and index.html to {out}")
 
 
 @app.command()

@@ -15,6 +15,7 @@ from __future__ import annotations
 import csv
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -399,7 +400,7 @@ def test_the_same_inputs_and_seed_write_the_same_bytes(loaded, tmp_path):
     a = write_check(check_scores(sims, real, draws=300, seed=4), tmp_path / "a")
     b = write_check(check_scores(sims, real, draws=300, seed=4), tmp_path / "b")
     assert sorted(files(a)) == [".hrcstats-output.json", "check.csv", "check.json",
-                                "draws.csv", "index.html"]
+                                "draws.csv", "index.html", "studies.csv"]
     assert files(a) == files(b)
     c = write_check(check_scores(sims, real, draws=300, seed=5), tmp_path / "c")
     assert files(c)["draws.csv"] != files(a)["draws.csv"]
@@ -459,6 +460,86 @@ def test_check_command_reads_checks_and_writes(folders, tmp_path):
     assert record["sentences"] == list(result.sentences)
     with pytest.raises(SimStudyError, match="draw scheme"):
         check_command([folders["sweep"]], folders["real"], tmp_path / "x", scheme="all")
+
+
+# ---------------------------------------------------------------------------- the studies
+
+
+def test_the_studies_table_gives_each_studys_lead_wall_share_and_pre_training():
+    """Leads from the last-block medians, wall shares as the mean of blocks 2 on, the
+    pre-training as recorded; the sentences count the studies."""
+    real = scores("real", {"A": [[0, 10, 20], [0, 30, 40]], "B": [[0, 90, 100], [0, 80, 60]]})
+    real = replace(real, wall_share={"A": np.array([[0.9, 0.5, 0.3], [0.8, 0.7, 0.1]]),
+                                     "B": np.array([[0.9, 0.0, 0.02], [0.8, 0.01, np.nan]])})
+    sims = []
+    for i, (lead, bounded) in enumerate([(50, True), (-10, False), (5, True)]):
+        s = scores(f"sim{i}", {"A": [[0, 50, 60], [0, 50, 70]],
+                               "B": [[0, 60, 65 + lead], [0, 60, 65 + lead]]},
+                   simulation={"seed": i, "backend": "kinematic",
+                               "pretraining": {"B": {"bounded": bounded, "alpha": 0.1 * (i + 1),
+                                                     "critic_loss": 10.0 ** i}}})
+        sims.append(replace(s, wall_share={"A": np.full((2, 3), 0.2 * i),
+                                           "B": np.array([[1.0, 0.0, 0.1 * i]] * 2)}))
+    result = check_scores(sims, real, draws=50)
+    t = result.studies
+    assert list(t.columns) == ["study", "role", "seed", "backend", "group", "study_group",
+                               "participants", "last_block_median", "difference", "ahead",
+                               "wall_share", "pretraining_bounded", "pretraining_alpha",
+                               "pretraining_critic_loss"]
+    assert t["study"].tolist() == ["real", "real", "sim0", "sim0", "sim1", "sim1", "sim2",
+                                   "sim2"]
+    b = t[t["group"] == "B"].set_index("study")
+    np.testing.assert_allclose(b["difference"], [80 - 30, 50, -10, 5])
+    assert b["ahead"].tolist() == [True, True, False, True]
+    np.testing.assert_allclose(b["wall_share"], [np.mean([0.0, 0.02, 0.01]), 0.0, 0.05, 0.1])
+    np.testing.assert_allclose(t[t["group"] == "A"]["wall_share"], [0.4, 0.0, 0.2, 0.4])
+    assert b["pretraining_bounded"].tolist()[1:] == [True, False, True]
+    assert pd.isna(b.loc["real", "pretraining_bounded"]) and pd.isna(b.loc["real", "seed"])
+    np.testing.assert_allclose(b["pretraining_critic_loss"].iloc[1:], [1, 10, 100])
+    assert t[t["group"] == "A"]["pretraining_alpha"].isna().all()
+    sentences = result.sentences[-4:]
+    assert sentences[0] == ("simulated B ahead of A in the last block in 2 of 3 studies "
+                            "(differences -10.0 to 50.0); the real B group is ahead (+50.0)")
+    assert sentences[1].endswith("simulated A: 0.0-40.0 % (median 20.0 %) over the studies; "
+                                 "real A: 40.0 %")
+    assert sentences[2].endswith("simulated B: 0.0-10.0 % (median 5.0 %) over the studies; "
+                                 "real B: 1.0 %")
+    assert sentences[3] == ("B's pre-training ended bounded in 2 of 3 studies (temperature "
+                            "0.10-0.30, critic loss 1.0-100.0)")
+
+
+def test_pre_training_records_of_the_wrong_type_are_left_out(folders, tmp_path):
+    study = Path(shutil.copytree(folders["sweep"] / "studies" / "sim11", tmp_path / "s"))
+    (study / "simulation.json").write_text(json.dumps({"transfer": {"pretraining": {
+        "LfD": {"bounded": "yes", "alpha": 0.5, "critic_loss": float("inf")},
+        "PPR": {"bounded": True, "alpha": True}, "X": [1], "Y": {"alpha": "0.1"}}}}))
+    assert study_scores(study).simulation == {"pretraining": {"LfD": {"alpha": 0.5},
+                                                              "PPR": {"bounded": True}}}
+
+
+def test_wall_shares_are_those_of_the_raw_logs(shared_data, real_study_path):
+    """The real follow-up: per participant and block, the share of the test games' step rows
+    (the all-zero terminator rows left out) within 5 mm of the workspace's x walls, read from
+    rl_test_data.csv with the x range of the real study's manifest."""
+    import tomllib
+
+    folder = real_study_path("followup")
+    s = study_scores(folder)
+    manifest = tomllib.loads((folder / "study.toml").read_text())
+    lo, hi = manifest["design"]["workspace"][0]
+    runs = pd.read_csv(shared_data / "studies.csv").query("study == 'followup'")
+    for group in ("NoTL", "TL"):
+        for i, pid in enumerate(s.participants[group]):
+            run = runs.loc[runs["participant"] == pid, "run"].iloc[0]
+            games = pd.read_csv(shared_data / run / "data" / "test_data.csv")
+            steps = pd.read_csv(shared_data / run / "data" / "rl_test_data.csv")
+            n = games["Episodes Duration in Timesteps"].to_numpy(int)
+            block = np.repeat(np.arange(len(n)) // 10 + 1, n + 1)
+            x = steps["ee_pos_x_prev"].to_numpy()
+            keep = ~(steps == 0).all(axis=1).to_numpy()
+            at = (x < lo + 0.005) | (x > hi - 0.005)
+            want = [at[keep & (block == b)].mean() for b in range(1, 9)]
+            np.testing.assert_allclose(s.wall_share[group][i], want, err_msg=pid)
 
 
 # ---------------------------------------------------------------------------- figures
