@@ -4,12 +4,14 @@ A study's agents are a batched model (:class:`~simstudy.agents.TeamAgents`) that
 agent bit for bit as it would alone, so the agents of *several* studies that differ only in
 their seed, number of participants or title can share one such model: :func:`run_studies`
 plays every study's games with its own :class:`~simstudy.session.Session` (its own simulated
-humans, random streams, records, expert's kit from :func:`simstudy.transfer.prepare_transfer`
-and its own folder), but runs the offline sessions of all of them as one training call of one
-model built from every study's conditions, generators and target entropies. A batched model
-costs less per agent than several small ones (few agents leave the small matrix products of an
-update mostly overhead), which is what a sweep of small studies gains
-(``simstudy sweep --studies-per-task``).
+humans, random streams, records and folder), but runs the offline sessions of all of them as
+one training call of one model built from every study's conditions, generators and target
+entropies (:func:`play_in_lockstep`). The parts that come before the participants do the same
+(:func:`simstudy.transfer.prepare_transfers`): the experts' sessions of all studies play in
+lockstep as one model, round by round (a second round for the experts short of
+demonstrations), and the LfD pre-trainings train as one model. A batched model costs less per
+agent than several small ones (few agents leave the small matrix products of an update mostly
+overhead), which is what a sweep of small studies gains (``simstudy sweep --studies-per-task``).
 
 Each study folder is byte for byte the folder :func:`simstudy.protocol.run_study` writes for
 that study alone: every random draw comes from the study's own generators, and an agent's
@@ -26,6 +28,7 @@ Checkpoints
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 from collections.abc import Callable, Sequence
@@ -47,9 +50,9 @@ from simstudy.protocol import (
     start_torch,
 )
 from simstudy.session import Session, familiarisation_game, make_backend, stages
-from simstudy.transfer import TransferKit, prepare_transfer
+from simstudy.transfer import prepare_transfers
 
-__all__ = ["BatchStudy", "batch_key", "check_batchable", "run_studies"]
+__all__ = ["BatchStudy", "batch_key", "check_batchable", "play_in_lockstep", "run_studies"]
 
 _FREE_FIELDS = ("participants", "title")
 """The fields of :class:`~simstudy.config.StudyConfig` in which studies of one batch may
@@ -197,10 +200,8 @@ _NO_CHECKPOINTS = ("the studies of a batch keep no checkpoints (an interrupted b
 
 @dataclass
 class _Member:
-    """A study of a running batch."""
+    """A session of a running lockstep."""
 
-    study: BatchStudy
-    kit: TransferKit | None
     session: Session
     view: _SlotView
     game: TeamGame
@@ -209,8 +210,8 @@ class _Member:
 
 def _joint_offline(members: list[_Member], shared: TeamAgents, kind: str, b: int,
                    on_chunk: Callable[[int, int], None] | None) -> None:
-    """The offline part of stage ``(kind, b)`` of every study as one call of the shared
-    model; each view keeps its study's rows for its session to record."""
+    """The offline part of stage ``(kind, b)`` of every session as one call of the shared
+    model; each view keeps its session's rows for the session to record."""
     requests = [m.session.offline_request(kind, b) for m in members]
     asked = [r for r in requests if r is not None]
     if not asked:
@@ -226,6 +227,61 @@ def _joint_offline(members: list[_Member], shared: TeamAgents, kind: str, b: int
     for m, r in zip(members, requests, strict=True):
         if r is not None:
             m.view.part = (what, updates, r[2], m.view.rows_of(stats))
+
+
+def play_in_lockstep(sessions: Sequence[Session], what: str, *,
+                     equip: Callable[[int, Session], None] | None = None,
+                     progress: Callable[[str, int, int], None] | None = None,
+                     train_processes: int | Literal["auto"] = "auto") -> None:
+    """Play sessions of one configuration (but for ``participants`` and ``title``) stage by
+    stage together, their agents one batched model: the sessions' games one after the other,
+    every offline session as one training call.
+
+    The sessions must have been built with ``shared_agents=True``; each gets a view of its
+    slots of the shared model as its :attr:`~simstudy.session.Session.agent` (which it keeps,
+    so that its policies can be read afterwards), then ``equip(i, session)`` runs (to start
+    the agents, e.g. :meth:`~simstudy.transfer.TransferKit.equip`). Every session ends with
+    the same bits it would alone (:func:`simstudy.transfer.play_alone`). A
+    :data:`simstudy.transfer.SessionRunner` with ``what`` naming the sessions in ``progress``.
+    """
+    cfg = sessions[0].cfg
+    check_batchable([s.cfg for s in sessions])
+    shared = TeamAgents([c for s in sessions for c in s.conditions], cfg.sac,
+                        [r for s in sessions for r in s.sac_rngs],
+                        np.concatenate([s.entropy_targets for s in sessions]),
+                        device=cfg.device, processes=train_processes)
+    action_rngs = [r for s in sessions for r in s.action_rngs]
+    members: list[_Member] = []
+    offset = 0
+    for i, session in enumerate(sessions):
+        n = session.cfg.participants
+        view = _SlotView(shared, offset, n, action_rngs)
+        offset += n
+        session.agent = view
+        if equip is not None:
+            equip(i, session)
+        backend = make_backend(session.cfg, n)
+        members.append(_Member(session, view, TeamGame(n, backend, session.cfg.game),
+                               familiarisation_game(session.cfg, n, backend)))
+    todo = stages(cfg)
+    for k, (kind, b) in enumerate(todo):
+        def training_progress(done: int, total: int, kind: str = kind, b: int = b,
+                              k: int = k) -> None:
+            if progress is not None:
+                stage = ("imitation (stage 1 of the AMAC agents)" if kind == "start"
+                         else f"batch {b} of {cfg.protocol.batches}")
+                progress(f"{what}: {stage}: {done:,} of {total:,} updates", k, len(todo))
+
+        for m in members:
+            m.session.play_before_offline(kind, b, m.game, m.fam_game)
+        _joint_offline(members, shared, kind, b, training_progress)
+        label = ""
+        for m in members:
+            m.session.offline(kind, b)
+            label = m.session.play_after_offline(kind, b, m.game)
+            m.session.stage += 1
+        if progress is not None:
+            progress(f"{what}: {label}", k + 1, len(todo))
 
 
 def run_studies(studies: Sequence[BatchStudy], *,
@@ -271,45 +327,21 @@ def run_studies(studies: Sequence[BatchStudy], *,
         check_new_study(s.cfg, s.out, s.seed)
     cfg = studies[0].cfg
     start_torch(cfg, studies[0].seed)
-    kits = [prepare_transfer(s.cfg, s.seed, progress=progress) for s in studies]
+    kits = prepare_transfers(
+        [(s.cfg, s.seed) for s in studies], progress,
+        runner=functools.partial(play_in_lockstep, progress=progress,
+                                 train_processes=train_processes))
     sessions = [participants_session(s.cfg, s.seed, kit, shared_agents=True)
                 for s, kit in zip(studies, kits, strict=True)]
-    shared = TeamAgents([c for s in sessions for c in s.conditions], cfg.sac,
-                        [r for s in sessions for r in s.sac_rngs],
-                        np.concatenate([s.entropy_targets for s in sessions]),
-                        device=cfg.device, processes=train_processes)
-    action_rngs = [r for s in sessions for r in s.action_rngs]
-    members: list[_Member] = []
-    offset = 0
-    for study, kit, session in zip(studies, kits, sessions, strict=True):
-        n = study.cfg.participants
-        view = _SlotView(shared, offset, n, action_rngs)
-        offset += n
-        session.agent = view
+
+    def equip(i: int, session: Session) -> None:
+        kit = kits[i]
         if kit is not None:
             kit.equip(session)
-        backend = make_backend(study.cfg, n)
-        members.append(_Member(study, kit, session, view, TeamGame(n, backend, study.cfg.game),
-                               familiarisation_game(study.cfg, n, backend)))
-    todo = stages(cfg)
-    for k, (kind, b) in enumerate(todo):
-        def training_progress(done: int, total: int, kind: str = kind, b: int = b,
-                              k: int = k) -> None:
-            if progress is not None:
-                what = ("imitation (stage 1 of the AMAC agents)" if kind == "start"
-                        else f"batch {b} of {cfg.protocol.batches}")
-                progress(f"{what}: {done:,} of {total:,} updates", k, len(todo))
 
-        for m in members:
-            m.session.play_before_offline(kind, b, m.game, m.fam_game)
-        _joint_offline(members, shared, kind, b, training_progress)
-        label = ""
-        for m in members:
-            m.session.offline(kind, b)
-            label = m.session.play_after_offline(kind, b, m.game)
-            m.session.stage += 1
-        if progress is not None:
-            progress(f"{label} ({len(members)} studies)", k + 1, len(todo))
-    for m in members:
-        finish_study(m.study.out, m.study.cfg, m.study.seed, m.session, m.kit)
+    what = f"{len(studies)} studies" if len(studies) > 1 else "the study"
+    play_in_lockstep(sessions, what, equip=equip, progress=progress,
+                     train_processes=train_processes)
+    for study, kit, session in zip(studies, kits, sessions, strict=True):
+        finish_study(study.out, study.cfg, study.seed, session, kit)
     return [s.out for s in studies]

@@ -43,7 +43,7 @@ import hashlib
 import json
 import os
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -60,8 +60,9 @@ from simstudy.records import StudyRecords
 from simstudy.sac import DiscreteSAC, DQfDLosses
 from simstudy.session import Session, familiarisation_game, make_backend, stages
 
-__all__ = ["MAX_EXPERT_SESSIONS", "PRETRAINING_BOUNDS", "NoDemonstrationsError", "TransferKit",
-           "prepare_transfer", "pretraining_bounded", "select_demonstrations"]
+__all__ = ["MAX_EXPERT_SESSIONS", "PRETRAINING_BOUNDS", "NoDemonstrationsError", "SessionRunner",
+           "TransferKit", "play_alone", "prepare_transfer", "prepare_transfers",
+           "pretraining_bounded", "select_demonstrations"]
 
 _EXPERT_STREAM, _INIT_STREAM, _PRETRAIN_STREAM, _DEMO_STREAM = 0xE4, 0x1A, 0x9E, 0xD3
 """Extra entropy words that give the expert, the initialised agents, the pre-training and the
@@ -204,25 +205,35 @@ def _stream(seed: int, word: int, attempt: int) -> np.random.SeedSequence:
     return np.random.SeedSequence([seed, word] + ([attempt] if attempt else []))
 
 
+SessionRunner = Callable[[Sequence[Session], str], None]
+"""Plays sessions to their end (every stage of :func:`~simstudy.session.stages`), given the
+sessions and what to call them in progress messages. :func:`play_alone` plays one after the
+other, each with its own model; :mod:`simstudy.batch` plays them in lockstep, their agents one
+batched model (the sessions are then built with ``shared_agents=True``). Both give the same
+bits."""
+
+
+def play_alone(sessions: Sequence[Session], what: str,
+               progress: Callable[[str, int, int], None] | None = None) -> None:
+    """A :data:`SessionRunner`: each session alone, with the model it built itself."""
+    for session in sessions:
+        cfg = session.cfg
+        backend = make_backend(cfg, cfg.participants)
+        game = TeamGame(cfg.participants, backend, cfg.game)
+        fam = familiarisation_game(cfg, cfg.participants, backend)
+        todo = stages(cfg)
+        for k, (kind, b) in enumerate(todo):
+            label = session.run_stage(kind, b, game, fam)
+            if progress is not None:
+                progress(f"{what}: {label}", k + 1, len(todo))
+
+
 def _expert_session(cfg: StudyConfig, seed: int, attempt: int,
-                    progress: Callable[[str, int, int], None] | None,
-                    ) -> tuple[StudyRecords, Policy]:
+                    shared_agents: bool = False) -> Session:
+    """The expert's session number ``attempt + 1``, not yet played."""
     assert cfg.expert is not None
-    ecfg = _team_config(cfg, 1, "expert")
-    session = Session(ecfg, _stream(seed, _EXPERT_STREAM, attempt),
-                      profiles=[cfg.expert.profile], ids=["expert"])
-    backend = make_backend(ecfg, 1)
-    game = TeamGame(1, backend, ecfg.game)
-    fam = familiarisation_game(ecfg, 1, backend)
-    todo = stages(ecfg)
-    for k, (kind, b) in enumerate(todo):
-        label = session.run_stage(kind, b, game, fam)
-        if progress is not None:
-            again = f" (session {attempt + 1})" if attempt else ""
-            progress(f"expert's session{again}: {label}", k + 1, len(todo))
-    policy = session.agent.policy(0, participant="expert", condition="NoTL", preset=cfg.name,
-                                  seed=seed)
-    return session.records, policy
+    return Session(_team_config(cfg, 1, "expert"), _stream(seed, _EXPERT_STREAM, attempt),
+                   profiles=[cfg.expert.profile], ids=["expert"], shared_agents=shared_agents)
 
 
 def _initialised_agents(cfg: StudyConfig, seed: int, profile: HumanProfile,
@@ -246,31 +257,61 @@ def _initialised_agents(cfg: StudyConfig, seed: int, profile: HumanProfile,
     return ranking, session.agent.networks(median)
 
 
-def _pretrain(cfg: StudyConfig, cond: Condition, seed: int, demos: dict[str, np.ndarray],
-              initialised: dict[str, np.ndarray] | None,
-              ) -> tuple[dict[str, np.ndarray], dict[str, float]]:
-    entropy = cfg.sac.entropy_target if cond.target_entropy is None else cond.target_entropy
-    rng = np.random.default_rng(np.random.SeedSequence([seed, _PRETRAIN_STREAM,
-                                                        *cond.name.encode()]))
-    agent = DiscreteSAC(1, cfg.sac, [rng], np.array([entropy]), device=cfg.device)
-    lfd = cond.lfd
-    agent.losses = DQfDLosses(np.array([lfd.pretrain_margin_weight]),
-                              np.array([lfd.nstep_weight]),
-                              np.array([lfd.l2_weight]), margin=lfd.margin, nstep=lfd.nstep)
-    if cond.initialised_agent:
-        assert initialised is not None
-        agent.set_networks(0, initialised)
-    agent.demos.extend(0, *(demos[f] for f in DEMO_FIELDS[:-1]))
-    stats = agent.train(lfd.pretrain_updates, demo_share=np.array([1.0]))
-    probs = agent.policy(0).probabilities(demos["obs"])
-    demo_p = float(probs[np.arange(len(probs)), demos["action"]].mean())
-    summary = {"updates": stats.updates, "critic_loss": float(stats.critic_loss[0]),
-               "actor_loss": float(stats.actor_loss[0]), "alpha": float(stats.alpha[0]),
-               "entropy": float(stats.entropy[0]), "demo_share": 1.0,
-               "demonstrated_action_probability": demo_p,
-               "bounded": pretraining_bounded(float(stats.alpha[0]),
-                                              float(stats.critic_loss[0]))}
-    return agent.networks(0), summary
+@dataclass(frozen=True)
+class _Pretraining:
+    """One LfD condition's pre-training of one study."""
+
+    cfg: StudyConfig
+    cond: Condition
+    seed: int
+    demos: dict[str, np.ndarray]
+    initialised: dict[str, np.ndarray] | None
+
+    def batch_key(self) -> str:
+        """Equal for pre-trainings that can train as one batched model (the same SAC
+        settings, device, margin, n-step and updates; the loss weights may differ)."""
+        lfd = self.cond.lfd
+        return json.dumps([asdict(self.cfg.sac), str(self.cfg.device), lfd.margin, lfd.nstep,
+                           lfd.pretrain_updates], sort_keys=True, default=str)
+
+
+def _pretrain(jobs: Sequence[_Pretraining]) -> list[tuple[dict[str, np.ndarray],
+                                                          dict[str, float]]]:
+    """Pre-train one agent per job on its demonstrations only, all jobs as one batched model
+    (they must share :meth:`_Pretraining.batch_key`): each agent's bits are those it gets
+    alone, since every agent draws from its own generator and its rows of the model's
+    arithmetic do not depend on the others'."""
+    first = jobs[0]
+    assert all(j.batch_key() == first.batch_key() for j in jobs)
+    entropy = np.array([j.cfg.sac.entropy_target if j.cond.target_entropy is None
+                        else j.cond.target_entropy for j in jobs])
+    rngs = [np.random.default_rng(np.random.SeedSequence([j.seed, _PRETRAIN_STREAM,
+                                                          *j.cond.name.encode()]))
+            for j in jobs]
+    agent = DiscreteSAC(len(jobs), first.cfg.sac, rngs, entropy, device=first.cfg.device)
+    lfd = first.cond.lfd
+    agent.losses = DQfDLosses(np.array([j.cond.lfd.pretrain_margin_weight for j in jobs]),
+                              np.array([j.cond.lfd.nstep_weight for j in jobs]),
+                              np.array([j.cond.lfd.l2_weight for j in jobs]),
+                              margin=lfd.margin, nstep=lfd.nstep)
+    for k, j in enumerate(jobs):
+        if j.cond.initialised_agent:
+            assert j.initialised is not None
+            agent.set_networks(k, j.initialised)
+        agent.demos.extend(k, *(j.demos[f] for f in DEMO_FIELDS[:-1]))
+    stats = agent.train(lfd.pretrain_updates, demo_share=np.ones(len(jobs)))
+    out = []
+    for k, j in enumerate(jobs):
+        probs = agent.policy(k).probabilities(j.demos["obs"])
+        demo_p = float(probs[np.arange(len(probs)), j.demos["action"]].mean())
+        alpha, critic = float(stats.alpha[k]), float(stats.critic_loss[k])
+        summary = {"updates": stats.updates, "critic_loss": critic,
+                   "actor_loss": float(stats.actor_loss[k]), "alpha": alpha,
+                   "entropy": float(stats.entropy[k]), "demo_share": 1.0,
+                   "demonstrated_action_probability": demo_p,
+                   "bounded": pretraining_bounded(alpha, critic)}
+        out.append((agent.networks(k), summary))
+    return out
 
 
 PRETRAINING_BOUNDS = {"alpha": 1.0, "critic_loss": 100.0}
@@ -301,49 +342,110 @@ class NoDemonstrationsError(SimStudyError):
 def prepare_transfer(cfg: StudyConfig, seed: int,
                      progress: Callable[[str, int, int], None] | None = None) -> TransferKit | None:
     """The study's :class:`TransferKit` (``None`` when it has no expert), from the cache when
-    the same configuration and seed ran before.
+    the same configuration and seed ran before: :func:`prepare_transfers` of one study."""
+    return prepare_transfers([(cfg, seed)], progress)[0]
+
+
+def prepare_transfers(studies: Sequence[tuple[StudyConfig, int]],
+                      progress: Callable[[str, int, int], None] | None = None,
+                      runner: SessionRunner | None = None) -> list[TransferKit | None]:
+    """The :class:`TransferKit` of each (configuration, seed) (``None`` for one without an
+    expert), from the cache where the same configuration and seed ran before.
 
     The expert's part (its sessions, the demonstrations, the initialised agents) and each LfD
     condition's pre-training are cached apart, so that a study that changes only how its LfD
-    agents learn reuses the expert's session.
+    agents learn reuses the expert's session. What is not cached is computed for all studies
+    together: the experts' sessions round by round (the first sessions of all studies, then the
+    second sessions of those still short of demonstrations, ...) through ``runner`` (default
+    :func:`play_alone`; :mod:`simstudy.batch` passes one that plays them in lockstep as one
+    batched model), and the pre-trainings as one batched model. A study's kit is the same bits
+    however many studies share the call.
     """
-    if cfg.expert is None:
-        return None
-    key = _expert_key(cfg, seed)
-    folder = _cache_root() / key
-    if (folder / "kit.json").is_file():
-        kit = _cached(folder, _load_kit)
-    else:
-        kit = _expert_kit(cfg, seed, progress)
-        _save_atomically(folder, lambda tmp: _save_kit(kit, tmp))
-    kit.pretrained, kit.pretraining = {}, {}
-    for cond in cfg.conditions:
-        if cond.transfer != "lfd" or cond.lfd.pretrain != "shared":
+    kits: list[TransferKit | None] = [None] * len(studies)
+    keys: dict[int, str] = {}
+    searches: dict[int, _ExpertSearch] = {}
+    for i, (cfg, seed) in enumerate(studies):
+        if cfg.expert is None:
             continue
-        pre = _cache_root() / _pretraining_key(key, cond)
-        if (pre / "stats.json").is_file():
-            nets, stats = _cached(pre, _load_pretrained)
+        keys[i] = _expert_key(cfg, seed)
+        folder = _cache_root() / keys[i]
+        if (folder / "kit.json").is_file():
+            kits[i] = _cached(folder, _load_kit)
         else:
-            if progress is not None:
-                progress(f"pre-training the {cond.name} agent on the demonstrations", 0, 1)
-            assert kit.demonstrations is not None
-            nets, stats = _pretrain(cfg, cond, seed, kit.demonstrations, kit.initialised)
-            _save_atomically(pre, functools.partial(_save_pretrained, nets, stats))
-        kit.pretrained[cond.name], kit.pretraining[cond.name] = nets, stats
-    return kit
-
-
-def _expert_kit(cfg: StudyConfig, seed: int,
-                progress: Callable[[str, int, int], None] | None) -> TransferKit:
-    """The expert's sessions (repeated while short of demonstrations, at most
-    :data:`MAX_EXPERT_SESSIONS`), the demonstrations of the one used, the initialised agents."""
-    assert cfg.expert is not None
-    e = cfg.expert
-    asked = sum(e.demo_games_per_block)
-    sessions: list[dict[str, Any]] = []
-    best: tuple[int, StudyRecords, Policy, dict[str, np.ndarray]] | None = None
+            searches[i] = _ExpertSearch(cfg, seed)
     for attempt in range(MAX_EXPERT_SESSIONS):
-        records, policy = _expert_session(cfg, seed, attempt, progress)
+        todo = [i for i, search in searches.items() if not search.done]
+        if not todo:
+            break
+        sessions = [_expert_session(studies[i][0], studies[i][1], attempt,
+                                    shared_agents=runner is not None) for i in todo]
+        what = "expert's session" + (f" (session {attempt + 1})" if attempt else "")
+        if len(todo) > 1:
+            what = f"{len(todo)} experts' sessions" + (f" ({attempt + 1})" if attempt else "")
+        if runner is None:
+            play_alone(sessions, what, progress)
+        else:
+            runner(sessions, what)
+        for i, session in zip(todo, sessions, strict=True):
+            searches[i].add(attempt, session)
+    for i, search in searches.items():
+        found = kits[i] = search.kit()
+        _save_atomically(_cache_root() / keys[i], functools.partial(_save_kit, found))
+    jobs: dict[tuple[int, str], _Pretraining] = {}
+    for i, (cfg, seed) in enumerate(studies):
+        kit = kits[i]
+        if kit is None:
+            continue
+        kit.pretrained, kit.pretraining = {}, {}
+        for cond in cfg.conditions:
+            if cond.transfer != "lfd" or cond.lfd.pretrain != "shared":
+                continue
+            pre = _cache_root() / _pretraining_key(keys[i], cond)
+            if (pre / "stats.json").is_file():
+                kit.pretrained[cond.name], kit.pretraining[cond.name] = _cached(
+                    pre, _load_pretrained)
+            else:
+                assert kit.demonstrations is not None
+                jobs[i, cond.name] = _Pretraining(cfg, cond, seed, kit.demonstrations,
+                                                  kit.initialised)
+    groups: dict[str, list[tuple[int, str]]] = {}
+    for where, job in jobs.items():
+        groups.setdefault(job.batch_key(), []).append(where)
+    for members in groups.values():
+        if progress is not None:
+            names = sorted({name for _, name in members})
+            progress(f"pre-training the {', '.join(names)} agent(s) of {len(members)} "
+                     "study(ies) on the demonstrations", 0, 1)
+        results = _pretrain([jobs[w] for w in members])
+        for (i, name), (nets, stats) in zip(members, results, strict=True):
+            owner = kits[i]
+            assert owner is not None and owner.pretrained is not None
+            assert owner.pretraining is not None
+            cond = jobs[i, name].cond
+            _save_atomically(_cache_root() / _pretraining_key(keys[i], cond),
+                             functools.partial(_save_pretrained, nets, stats))
+            owner.pretrained[name], owner.pretraining[name] = nets, stats
+    return kits
+
+
+class _ExpertSearch:
+    """One study's expert sessions so far: repeated while short of demonstrations, at most
+    :data:`MAX_EXPERT_SESSIONS`; the kit from the one with the most demonstration games."""
+
+    def __init__(self, cfg: StudyConfig, seed: int) -> None:
+        assert cfg.expert is not None
+        self.cfg, self.seed = cfg, seed
+        self.sessions: list[dict[str, Any]] = []
+        self.best: tuple[int, StudyRecords, Policy, dict[str, np.ndarray]] | None = None
+        self.done = False
+
+    def add(self, attempt: int, session: Session) -> None:
+        """Take the played session number ``attempt + 1``."""
+        e, seed = self.cfg.expert, self.seed
+        assert e is not None
+        records = session.records
+        policy = session.agent.policy(0, participant="expert", condition="NoTL",
+                                      preset=self.cfg.name, seed=seed)
         games = records.games[0]
         try:
             demos = select_demonstrations(
@@ -352,26 +454,31 @@ def _expert_kit(cfg: StudyConfig, seed: int,
             got = len(np.unique(demos["game"]))
         except NoDemonstrationsError:
             demos, got = {}, 0
-        sessions.append({"session": attempt + 1, "demonstration_games": got,
-                         "training_wins": sum(g["phase"] == "train" and g["outcome"] == "win"
-                                              for g in games)})
-        if got and (best is None or got > len(np.unique(best[3]["game"]))):
-            best = (attempt, records, policy, demos)
-        if got >= asked:
-            break
-    if best is None:
-        raise NoDemonstrationsError(
-            f"in {MAX_EXPERT_SESSIONS} sessions (seed {seed}) the simulated expert won none of "
-            "the training games the demonstrations are taken from; give the protocol more games "
-            "per block or take demonstrations from other blocks (demo_games_per_block)")
-    used, records, policy, demos = best
-    for entry in sessions:
-        entry["used"] = entry["session"] == used + 1
-    kit = TransferKit(expert=records, expert_policy=policy, demonstrations=demos,
-                      expert_sessions=sessions)
-    if cfg.initialised_agents:
-        kit.ranking, kit.initialised = _initialised_agents(cfg, seed, e.profile)
-    return kit
+        self.sessions.append({"session": attempt + 1, "demonstration_games": got,
+                              "training_wins": sum(g["phase"] == "train" and g["outcome"] == "win"
+                                                   for g in games)})
+        if got and (self.best is None or got > len(np.unique(self.best[3]["game"]))):
+            self.best = (attempt, records, policy, demos)
+        self.done = got >= sum(e.demo_games_per_block)
+
+    def kit(self) -> TransferKit:
+        """The kit of the best session, with the initialised agents."""
+        e = self.cfg.expert
+        assert e is not None
+        if self.best is None:
+            raise NoDemonstrationsError(
+                f"in {MAX_EXPERT_SESSIONS} sessions (seed {self.seed}) the simulated expert won "
+                "none of the training games the demonstrations are taken from; give the "
+                "protocol more games per block or take demonstrations from other blocks "
+                "(demo_games_per_block)")
+        used, records, policy, demos = self.best
+        for entry in self.sessions:
+            entry["used"] = entry["session"] == used + 1
+        kit = TransferKit(expert=records, expert_policy=policy, demonstrations=demos,
+                          expert_sessions=self.sessions)
+        if self.cfg.initialised_agents:
+            kit.ranking, kit.initialised = _initialised_agents(self.cfg, self.seed, e.profile)
+        return kit
 
 
 # ------------------------------------------------------------------ cache

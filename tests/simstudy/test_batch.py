@@ -7,6 +7,7 @@ compared as bytes; the study folders hold MCAP logs, policies, surveys and simul
 
 from __future__ import annotations
 
+import json
 from dataclasses import replace
 from pathlib import Path
 
@@ -33,31 +34,41 @@ def _assert_same_folders(batch: Path, alone: Path) -> None:
 
 
 @pytest.mark.slow
-def test_three_smoke_studies_in_one_batch_write_run_studys_bytes(tmp_path):
-    # the batch first, so that it computes the expert's kits itself (run_study then reads
-    # them from the cache, which tests/simstudy/test_transfer.py checks against fresh ones)
+def test_three_smoke_studies_in_one_batch_write_run_studys_bytes(tmp_path, monkeypatch):
+    # each side with a cache of its own, so that the batch plays the experts' sessions in
+    # lockstep and pre-trains the LfD agents as one model, and run_study each alone: the
+    # folders (expert logs, pre-training statistics, every agent) must not tell them apart.
+    # Some of these seeds' experts play more than one session (short of demonstrations), so
+    # the lockstep's later rounds hold fewer experts than the first (asserted below).
     cfg = preset("smoke", backend="kinematic")
     seeds = (0, 1, 2)
+    monkeypatch.setenv("SIMSTUDY_CACHE", str(tmp_path / "cache-batch"))
     paths = run_studies([BatchStudy(cfg, tmp_path / "batch" / f"s{s}", s) for s in seeds])
     assert paths == [tmp_path / "batch" / f"s{s}" for s in seeds]
+    monkeypatch.setenv("SIMSTUDY_CACHE", str(tmp_path / "cache-alone"))
     for s in seeds:
         alone = run_study(cfg, tmp_path / "alone" / f"s{s}", seed=s)
         _assert_same_folders(tmp_path / "batch" / f"s{s}", alone)
         assert (tmp_path / "batch" / f"s{s}" / "study.toml").is_file()
         assert not (tmp_path / "batch" / f"s{s}.partial").exists()
+    played = [len(json.loads((tmp_path / "batch" / f"s{s}" / "simulation.json").read_text())
+                  ["transfer"]["expert_sessions"]) for s in seeds]
+    assert len(set(played)) > 1, played
     # the studies differ from each other (their own seeds), so the test compares something
     a, b = (_files(tmp_path / "batch" / f"s{s}") for s in seeds[:2])
     assert a["simulation.json"] != b["simulation.json"]
 
 
 @pytest.mark.slow
-def test_studies_of_different_sizes_share_a_batch(tmp_path):
+def test_studies_of_different_sizes_share_a_batch(tmp_path, monkeypatch):
     # 2 participants: NoTL and LfD only (no AMAC agent, so no imitation stage of its own),
     # 5 participants: every condition, NoTL twice
     base = preset("smoke", backend="kinematic")
     studies = [BatchStudy(replace(base, participants=2, title="two"), tmp_path / "b2", 7),
                BatchStudy(replace(base, participants=5), tmp_path / "b5", 8)]
+    monkeypatch.setenv("SIMSTUDY_CACHE", str(tmp_path / "cache-batch"))
     run_studies(studies)
+    monkeypatch.setenv("SIMSTUDY_CACHE", str(tmp_path / "cache-alone"))
     for study in studies:
         alone = run_study(study.cfg, tmp_path / f"alone-{study.out.name}", seed=study.seed)
         _assert_same_folders(study.out, alone)
