@@ -17,9 +17,12 @@ from hrcstats.columns import BLOCK_COLUMNS
 from hrcstats.errors import DesignError
 
 __all__ = [
+    "AGENT_COLUMNS",
     "MAX_GRID_CELLS",
+    "WALL_MARGIN_M",
     "WORKSPACE",
     "DistanceNormalization",
+    "agent_behaviour",
     "block_measures",
     "grid_shape",
     "group_summary",
@@ -142,6 +145,79 @@ def block_measures(games: pd.DataFrame) -> pd.DataFrame:
         ["participant", "_p", "block"], kind="stable"
     ).drop(columns="_p")
     return table.reset_index(drop=True)[list(BLOCK_COLUMNS)]
+
+
+WALL_MARGIN_M = 0.005
+"""How close to a wall of the agent's axis (x) the end effector counts as *at the wall*, in
+metres: an agent that keeps accelerating into a wall holds the end effector there (the game
+stops the axis 10 ms of travel before it)."""
+
+AGENT_COLUMNS = ("participant", "group", "phase", "block", "n_steps", "agent_entropy",
+                 "agent_repeat", "agent_at_wall")
+"""The columns of :func:`agent_behaviour`."""
+
+
+def agent_behaviour(steps: pd.DataFrame, x_range: tuple[float, float], *,
+                    wall_margin_m: float = WALL_MARGIN_M) -> pd.DataFrame:
+    """What the agent did, per participant, phase and block, from the step rows of the logs.
+
+    Parameters
+    ----------
+    steps
+        The steps table of a study (any subset of phases or participants; ROS logs and MCAP
+        bags give the same table).
+    x_range
+        The workspace on the agent's axis, ``(x_min, x_max)`` in metres (the design's
+        ``workspace[0]``).
+    wall_margin_m
+        Distance from a wall within which a step counts as at the wall.
+
+    Returns
+    -------
+    pandas.DataFrame
+        Columns :data:`AGENT_COLUMNS`: ``n_steps`` (the block's step rows), ``agent_entropy``
+        (the entropy, in nats, of the block's frequencies of the agent's actions: ln 3 = 1.099
+        for actions used equally often, 0 for one action only), ``agent_repeat`` (the share of
+        steps, after each game's first, whose action is the previous step's: 1/3 for a
+        uniformly random agent) and ``agent_at_wall`` (the share of steps with the end effector
+        within ``wall_margin_m`` of a wall of the agent's axis), sorted by participant, phase
+        (test first) and block. Participants without step rows have no rows.
+
+    Notes
+    -----
+    The frequencies describe the actions the agent took, not its policy: an agent that chooses
+    well by state can use all three actions equally often. A stochastic policy near its
+    maximum entropy (ln 3) repeats its action with probability near 1/3 and leaves little of
+    the team's result to the agent.
+    """
+    _require(steps, ["participant", "group", "phase", "block", "game", "step", "x",
+                     "agent_action"], "agent_behaviour")
+    lo, hi = x_range
+    if not lo < hi:
+        raise DesignError(f"agent_behaviour: the agent's axis {x_range} is not (min, max)")
+    keys = ["participant", "group", "phase", "block"]
+    if steps.empty:
+        return pd.DataFrame({c: pd.Series(dtype=steps[c].dtype if c in steps else float)
+                             for c in AGENT_COLUMNS})
+    s = steps.sort_values(["participant", "phase", "game", "step"], kind="stable")
+    action = s["agent_action"].to_numpy()
+    same_game = np.r_[False, (s["participant"].to_numpy()[1:] == s["participant"].to_numpy()[:-1])
+                      & (s["phase"].to_numpy()[1:] == s["phase"].to_numpy()[:-1])
+                      & (s["game"].to_numpy()[1:] == s["game"].to_numpy()[:-1])]
+    repeat = np.where(same_game, np.r_[False, action[1:] == action[:-1]], np.nan)
+    x = s["x"].to_numpy(dtype=float)
+    s = s.assign(_repeat=repeat, _wall=(x < lo + wall_margin_m) | (x > hi - wall_margin_m))
+    grouped = s.groupby(keys, observed=True, sort=False)
+    table = grouped.agg(n_steps=("step", "size"), agent_repeat=("_repeat", "mean"),
+                        agent_at_wall=("_wall", "mean")).reset_index()
+    counts = s.groupby([*keys, "agent_action"], observed=True, sort=False).size()
+    p = counts / counts.groupby(level=list(range(len(keys))), observed=True).transform("sum")
+    entropy = (-(p * np.log(p))).groupby(level=list(range(len(keys))), observed=True).sum()
+    table = table.merge(entropy.rename("agent_entropy").reset_index(), on=keys, how="left")
+    table["n_steps"] = table["n_steps"].astype(np.int64)
+    table = table.assign(_p=table["phase"].map({"test": 0, "train": 1})).sort_values(
+        ["participant", "_p", "block"], kind="stable").drop(columns="_p")
+    return table.reset_index(drop=True)[list(AGENT_COLUMNS)]
 
 
 def interaction_time(games: pd.DataFrame, *, phase: str | None = "test") -> pd.DataFrame:

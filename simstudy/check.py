@@ -103,7 +103,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
 from hrcstats import HrcStatsError, load_study
-from hrcstats.measures import block_measures
+from hrcstats.measures import WALL_MARGIN_M, agent_behaviour, block_measures
 from hrcstats.outputs import replace_output, write_csv
 from hrcstats.plots import group_colors
 from hrcstats.stats import mann_whitney
@@ -190,12 +190,6 @@ class StudyScores:
                                            MW_DV])
 
 
-WALL_MARGIN_M = 0.005
-"""How close to a wall of the agent's axis (x) the end effector counts as *at the wall* (m):
-an agent that keeps pushing into a wall holds the EE there (the original game stops the axis
-0.01 s of travel before the wall)."""
-
-
 def _pretraining_record(data: Any) -> dict[str, dict[str, Any]]:
     """Per group, ``bounded``, ``alpha`` and ``critic_loss`` of ``transfer.pretraining``, each
     only when it has the expected type."""
@@ -245,24 +239,14 @@ def _simulation_record(folder: Path) -> dict[str, Any]:
 def _wall_shares(study: Any, groups: Sequence[str], participants: dict[str, tuple[str, ...]],
                  n_blocks: int) -> dict[str, np.ndarray]:
     """Per group, (participants, blocks): the share of test steps at a wall of the agent's
-    axis (see :attr:`StudyScores.wall_share`)."""
-    lo, hi = study.design.workspace[0]
+    axis (:func:`hrcstats.measures.agent_behaviour`; see :attr:`StudyScores.wall_share`)."""
     steps = study.steps
-    steps = steps[steps["phase"] == "test"]
-    at = ((steps["x"] < lo + WALL_MARGIN_M) | (steps["x"] > hi - WALL_MARGIN_M))
-    share = (steps.assign(at=at.to_numpy(), participant=steps["participant"].astype(str))
-             .groupby(["participant", "block"], observed=True)["at"].mean())
-    out = {}
-    for g in groups:
-        table = np.full((len(participants[g]), n_blocks), np.nan)
-        for i, pid in enumerate(participants[g]):
-            if pid in share.index.get_level_values(0):
-                part = share.loc[pid]
-                blocks = part.index.to_numpy(dtype=int)
-                keep = (blocks >= 1) & (blocks <= n_blocks)
-                table[i, blocks[keep] - 1] = part.to_numpy(dtype=float)[keep]
-        out[g] = table
-    return out
+    table = agent_behaviour(steps[steps["phase"] == "test"], study.design.workspace[0])
+    share = {(str(r.participant), int(r.block)): float(r.agent_at_wall)
+             for r in table.itertuples()}
+    return {g: np.array([[share.get((pid, b), math.nan) for b in range(1, n_blocks + 1)]
+                         for pid in participants[g]]).reshape(len(participants[g]), n_blocks)
+            for g in groups}
 
 
 def study_scores(path: str | os.PathLike[str], *, role: str = "study") -> StudyScores:

@@ -24,6 +24,7 @@ from hrcstats.measures import DistanceNormalization
 
 __all__ = [
     "SECTION_OPTIONS",
+    "AgentsOptions",
     "AttitudesOptions",
     "CollaborationOptions",
     "ComparisonOptions",
@@ -173,6 +174,17 @@ class HeatmapsOptions:
 
 
 @dataclass(frozen=True, slots=True)
+class AgentsOptions(_Dispersion):
+    """``agents``: what the agents did, from the step logs."""
+
+    phase: Literal["test", "train"] = "test"
+    """The games whose steps are described: ``"test"`` (the blocks of the learning curves) or
+    ``"train"`` (what the agents learnt from)."""
+    wall_margin_mm: float = 5.0
+    """Distance from a wall of the agent's axis within which a step counts as at the wall."""
+
+
+@dataclass(frozen=True, slots=True)
 class NormalityOptions:
     """``normality``: no options."""
 
@@ -230,6 +242,7 @@ SECTION_OPTIONS: dict[str, type] = {
     "learning_curves": LearningCurvesOptions,
     "distance": DistanceOptions,
     "heatmaps": HeatmapsOptions,
+    "agents": AgentsOptions,
     "normality": NormalityOptions,
     "mann_whitney": MannWhitneyOptions,
     "robust_anova": RobustAnovaOptions,

@@ -100,3 +100,68 @@ def test_occupancy_original_bins_variant():
 def test_missing_columns_are_explained(games):
     with pytest.raises(DesignError, match=r"block_measures needs the columns \['outcome'\]"):
         block_measures(games.drop(columns="outcome"))
+
+
+# ---------------------------------------------------------------------------- agent_behaviour
+
+
+def test_agent_behaviour_by_hand():
+    # participant A: game 1 actions 1 1 2 (x at the left wall, free, free), game 2 actions
+    # 2 2 (free, right wall); one block. Repeats: game 1 has 1 of 2 pairs, game 2 1 of 1 ->
+    # 2/3 (pairs across games do not count). Frequencies 2/5 of action 1, 3/5 of action 2.
+    # At a wall within 5 mm of x = -0.3 or x = -0.2: 2 of 5 steps.
+    from hrcstats.measures import AGENT_COLUMNS, agent_behaviour
+
+    rows = [("A", "TL", "test", 1, 1, 1, -0.299, 1), ("A", "TL", "test", 1, 1, 2, -0.25, 1),
+            ("A", "TL", "test", 1, 1, 3, -0.24, 2), ("A", "TL", "test", 1, 2, 1, -0.25, 2),
+            ("A", "TL", "test", 1, 2, 2, -0.2049, 2),
+            ("B", "NoTL", "train", 2, 7, 1, -0.25, 0)]
+    steps = pd.DataFrame(rows, columns=["participant", "group", "phase", "block", "game",
+                                        "step", "x", "agent_action"])
+    t = agent_behaviour(steps.iloc[::-1], (-0.3, -0.2))  # row order does not matter
+    assert list(t.columns) == list(AGENT_COLUMNS)
+    a = t[t["participant"] == "A"].iloc[0]
+    assert a["n_steps"] == 5
+    assert a["agent_repeat"] == pytest.approx(2 / 3)
+    assert a["agent_entropy"] == pytest.approx(-(0.4 * np.log(0.4) + 0.6 * np.log(0.6)))
+    assert a["agent_at_wall"] == pytest.approx(2 / 5)
+    b = t[t["participant"] == "B"].iloc[0]
+    assert (b["phase"], b["block"], b["agent_entropy"], b["agent_at_wall"]) == ("train", 2, 0, 0)
+    assert np.isnan(b["agent_repeat"])  # one step: no pair
+    assert agent_behaviour(steps.iloc[:0], (-0.3, -0.2)).empty
+    with pytest.raises(DesignError, match="not \\(min, max\\)"):
+        agent_behaviour(steps, (-0.2, -0.3))
+
+
+def test_agent_behaviour_of_the_real_follow_up_is_the_raw_logs(shared_data, real_study_path):
+    """Per participant and test block, from rl_test_data.csv with numpy (the all-zero
+    terminator rows left out, games split by their step counts)."""
+    import tomllib
+
+    from hrcstats import load_study
+    from hrcstats.measures import agent_behaviour
+
+    folder = real_study_path("followup")
+    study = load_study(folder, surveys="lazy")
+    lo, hi = tomllib.loads((folder / "study.toml").read_text())["design"]["workspace"][0]
+    got = agent_behaviour(study.steps[study.steps["phase"] == "test"], (lo, hi))
+    runs = pd.read_csv(shared_data / "studies.csv").query("study == 'followup'")
+    for pid, run in zip(runs["participant"], runs["run"], strict=True):
+        games = pd.read_csv(shared_data / run / "data" / "test_data.csv")
+        steps = pd.read_csv(shared_data / run / "data" / "rl_test_data.csv")
+        n = games["Episodes Duration in Timesteps"].to_numpy(int)
+        game = np.repeat(np.arange(len(n)), n + 1)
+        keep = ~(steps == 0).all(axis=1).to_numpy()
+        x, a, game = steps["ee_pos_x_prev"].to_numpy()[keep], steps["agent_action"].to_numpy()[
+            keep].astype(int), game[keep]
+        mine = got[got["participant"] == pid].set_index("block")
+        for b in range(1, 9):
+            inb = game // 10 == b - 1
+            freq = np.bincount(a[inb], minlength=3) / inb.sum()
+            freq = freq[freq > 0]
+            pairs = inb[1:] & inb[:-1] & (game[1:] == game[:-1])
+            assert mine.loc[b, "agent_entropy"] == pytest.approx(-(freq * np.log(freq)).sum())
+            assert mine.loc[b, "agent_repeat"] == pytest.approx(
+                (a[1:] == a[:-1])[pairs].mean())
+            assert mine.loc[b, "agent_at_wall"] == pytest.approx(
+                ((x < lo + 0.005) | (x > hi - 0.005))[inb].mean())

@@ -395,3 +395,22 @@ def test_heatmaps_take_the_goal_and_the_workspace_from_the_study(tmp_path, monke
                   & (steps["group"] == "TL")]
     row = band[(band["team"] == "TL: pooled (2 participants)") & (band["block"] == 1)].iloc[0]
     assert row["share_y_at_goal"] == pytest.approx(((first["y"] - 0.2).abs() <= 0.01).mean())
+
+
+def test_agents_section_gives_each_groups_agent_measures(tiny, plain_report):
+    """The section's table is the group mean and SD of hrcstats.measures.agent_behaviour over
+    the participants, per test block."""
+    from hrcstats.measures import agent_behaviour
+
+    study = load_study(tiny)
+    per = agent_behaviour(study.steps[study.steps["phase"] == "test"], study.design.workspace[0])
+    want = per.groupby(["group", "block"])[["agent_repeat", "agent_entropy",
+                                           "agent_at_wall"]].agg(["mean", "std"])
+    got = pd.read_csv(plain_report.parent / "tables" / "agents.csv").set_index(["group",
+                                                                                 "block"])
+    for dv in ("agent_repeat", "agent_entropy", "agent_at_wall"):
+        for (g, b), row in want.iterrows():
+            assert got.loc[(g, b), f"{dv}_mean"] == pytest.approx(row[(dv, "mean")])
+            assert got.loc[(g, b), f"{dv}_sd"] == pytest.approx(row[(dv, "std")])
+    figures = {p.name for p in (plain_report.parent / "figures").iterdir()}
+    assert {"agents.svg", "agents.png"} <= figures

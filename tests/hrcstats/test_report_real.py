@@ -75,3 +75,28 @@ def test_overview_names_the_reference_run(real_report):
     teams = pd.read_csv(real_report.parent / "tables" / "participants.csv")
     assert teams["n"].tolist() == [8, 8, 1]
     assert teams["test_games"].tolist() == [480, 480, 60]
+
+
+def test_agents_section_shows_near_uniform_agents_in_both_groups(real_report):
+    """The main study's agents (target entropy 0.98 ln 3) repeat their previous action with a
+    probability near 1/3 in every test block, in both groups (the groups' means per block; the
+    per-participant values are hrcstats.measures.agent_behaviour's, tested against the raw
+    logs in test_measures.py)."""
+    t = pd.read_csv(real_report.parent / "tables" / "agents.csv")
+    groups = t[t["team"] == "group"]
+    assert sorted(groups["group"].unique()) == ["NoTL", "TL"]
+    assert len(groups) == 2 * 6
+    assert groups["agent_repeat_mean"].between(0.30, 0.37).all()
+    assert groups["agent_entropy_mean"].between(1.05, 1.0987).all()
+    ref = t[t["team"] == "reference"]
+    assert len(ref) == 6  # the expert's run
+    html = real_report.read_text(encoding="utf-8")
+    assert 'id="section-agents"' in html and "P(repeat)" in html
+
+
+def test_agents_section_without_step_data(real_study_path, tmp_path):
+    """The 15 initialisation runs logged no steps: the section says so in one line."""
+    out = build_report(real_study_path("initialization"), out_dir=tmp_path / "r")
+    html = out.read_text(encoding="utf-8")
+    section = html[html.index('id="section-agents"'):]
+    assert "No step data for the test games" in section[:2000]

@@ -3,6 +3,7 @@
 - :mod:`~hrcstats.report.sections.study`: ``overview``, ``participants``, ``data_notes``
 - :mod:`~hrcstats.report.sections.games`: ``interaction_time``, ``learning_curves``,
   ``distance``, ``heatmaps``
+- :mod:`~hrcstats.report.sections.agents`: ``agents``
 - :mod:`~hrcstats.report.sections.questionnaires`: ``personality``, ``attitudes``,
   ``collaboration``, ``judgement_of_control``
 - :mod:`~hrcstats.report.sections.tests`: ``normality``, ``mann_whitney``, ``robust_anova``,
@@ -22,7 +23,7 @@ from collections.abc import Callable
 from typing import Any
 
 from hrcstats.report.inputs import ReportRun
-from hrcstats.report.sections import comparison, games, questionnaires, study, tests
+from hrcstats.report.sections import agents, comparison, games, questionnaires, study, tests
 from hrcstats.report.views import Section
 
 __all__ = ["SECTION_BUILDERS", "Builder"]
@@ -39,6 +40,7 @@ SECTION_BUILDERS: dict[str, Builder] = {
     "learning_curves": games.learning_curves,
     "distance": games.distance,
     "heatmaps": games.heatmaps,
+    "agents": agents.agents,
     "normality": tests.normality_section,
     "mann_whitney": tests.mann_whitney_section,
     "robust_anova": tests.robust_anova_section,
