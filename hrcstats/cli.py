@@ -207,6 +207,90 @@ def report(
     typer.echo(f"wrote {path}")
 
 
+def _rules(values: Sequence[str] | None, option: str) -> list[tuple[str, str]]:
+    out = []
+    for value in values or ():
+        pattern, sep, group = value.rpartition("=")
+        if not sep or not pattern.strip() or not group.strip():
+            raise HrcStatsError(f"{option} {value!r}: give PATTERN=GROUP, e.g. "
+                                "'*_no_TL_*=NoTL'")
+        out.append((pattern.strip(), group.strip()))
+    return out
+
+
+@app.command()
+def init(
+    runs: Annotated[Path, typer.Argument(help="The folder holding the game runs (run folders "
+                                         "with data/test_data.csv, or .mcap logs).")],
+    out: Annotated[Path, typer.Option(help="The study folder to write study.toml into (run "
+                                      "paths are written relative to it).")],
+    group: Annotated[list[str] | None, typer.Option(
+        "--group", help="PATTERN=GROUP: runs whose name matches the shell pattern go in GROUP; "
+        "the first matching rule wins, so an override goes first. Repeatable.")] = None,
+    groups_csv: Annotated[Path | None, typer.Option(
+        help="A CSV with columns run and group (and id) that decides before the patterns.")
+    ] = None,
+    reference: Annotated[list[str] | None, typer.Option(
+        help="Pattern of reference runs (the expert's), drawn beside the groups. Repeatable.")
+    ] = None,
+    include: Annotated[list[str] | None, typer.Option(
+        help="Take only runs whose name matches this pattern. Repeatable.")] = None,
+    exclude: Annotated[list[str] | None, typer.Option(
+        help="Leave out runs whose name matches this pattern. Repeatable.")] = None,
+    id_pattern: Annotated[str | None, typer.Option(
+        help="Regular expression with a group (?P<id>...) for the participant id in a run's "
+        "name (default: the lab's folder names, e.g. GXL in 70K_every10_uniform_200ms_GXL_"
+        "LfD_TL_1).")] = None,
+    games_per_block: Annotated[int, typer.Option(help="Test games per block.")] = 10,
+    title: Annotated[str, typer.Option(help="The study's title (default: the folder's name).")
+                     ] = "",
+    order: Annotated[str | None, typer.Option(
+        help="The design's group order, the reference (control) group first, e.g. NoTL,TL "
+        "(default: the order of the --group rules).")] = None,
+) -> None:
+    """Write study.toml from a folder of runs, print every decision, then validate it.
+
+    Example: hrcstats init games_info --out main --include '70K_*' --exclude '*expert*'
+    --group '*_no_TL_*=NoTL' --group '*_LfD_TL_*=TL' --reference '*expert0.98we*'
+    """
+    from hrcstats.init_study import LAB_ID_PATTERN, init_study, write_init
+
+    with _user_errors():
+        if (out / "study.toml").exists():
+            raise HrcStatsError(f"{out / 'study.toml'} exists; hrcstats init never replaces a "
+                                "study.toml: remove it or give another --out")
+        manifest, decisions, notes = init_study(
+            runs, out, groups=_rules(group, "--group"), groups_csv=groups_csv,
+            references=reference or (), include=include or (), exclude=exclude or (),
+            id_pattern=id_pattern or LAB_ID_PATTERN, games_per_block=games_per_block,
+            title=title, order=[g.strip() for g in order.split(",")] if order else ())
+        typer.echo(f"{len(decisions)} runs ({manifest.source}):")
+        width = max(len(d.id) for d in decisions)
+        for d in decisions:
+            what = d.group if d.role == "participant" else "reference"
+            typer.echo(f"  {d.id:<{width}}  {what:<10} {d.test_games:>4} test games  "
+                       f"{d.run}  ({d.rule})")
+        typer.echo(f"groups: {', '.join(manifest.design.groups)}; test blocks: "
+                   f"{', '.join(manifest.design.test_block_labels)}")
+        for note in notes:
+            typer.echo(f"note: {note}")
+        path = write_init(manifest, out, decisions)
+        try:
+            loaded = load_study(out, surveys="lazy")
+        except StudyError as e:
+            path.unlink()
+            typer.echo(f"the runs do not make a valid study ({len(e.problems)} problem(s)); "
+                       f"{path} was not kept:", err=True)
+            for problem in e.problems:
+                typer.echo(f"  - {problem}", err=True)
+            raise typer.Exit(code=1) from None
+        except HrcStatsError:
+            path.unlink()
+            raise
+    typer.echo(loaded.summary())
+    typer.echo(f"wrote {path}; it validates (hrcstats validate {out} checks it again)")
+
+
 @app.command()
 def version() -> None:
     """Print the version of hrcstats."""
