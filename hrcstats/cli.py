@@ -20,7 +20,7 @@ from hrcstats import __version__
 from hrcstats.errors import HrcStatsError, StudyError
 from hrcstats.measures import DistanceNormalization, block_measures, normalized_distance
 from hrcstats.outputs import check_output_file, write_csv
-from hrcstats.study import Study, load_study
+from hrcstats.study import Study, collapse_notes, load_study
 
 __all__ = ["app", "main"]
 
@@ -145,7 +145,8 @@ def validate(
     typer.echo(loaded.summary())
     if loaded.notes:
         typer.echo(f"notes ({len(loaded.notes)}):")
-        for note in loaded.notes:
+        ids = [p.id for p in (*loaded.participants, *loaded.references)]
+        for note in collapse_notes(loaded.notes, ids):
             typer.echo(f"  - {note}")
     typer.echo("valid")
 

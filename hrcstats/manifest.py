@@ -36,11 +36,12 @@ paths, survey options.
 
 from __future__ import annotations
 
+import difflib
 import math
 import os
 import re
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
 from types import MappingProxyType
@@ -300,9 +301,9 @@ class Manifest:
                 f"reads {', '.join(repr(f) for f in FORMATS)}"
                 + ("" if fmt is not None else " (add the line format = \"hrcstats-study/1\")")
             )
-        problems: list[str] = []
-        notes = [f"study.toml: unknown top-level key {key!r} is ignored"
-                 for key in sorted(set(raw) - _TOP_KEYS)]
+        problems = [unknown_key("study.toml", key, _TOP_KEYS, "top-level key")
+                    for key in sorted(set(raw) - _TOP_KEYS)]
+        notes: list[str] = []
         title = raw.get("title", "")
         if _is_number(title):
             title = str(title)
@@ -382,6 +383,16 @@ class Manifest:
 
 
 # ---------------------------------------------------------------------- parsing helpers
+def unknown_key(where: str, key: str, known: Iterable[str], what: str = "key") -> str:
+    """The problem of an unknown key: a misspelt key is an error, not a silent default, and
+    the message offers the closest known key (``games_per_blok`` -> ``games_per_block``)."""
+    choices = sorted(known)
+    close = difflib.get_close_matches(str(key), choices, n=1, cutoff=0.6)
+    hint = (f"did you mean {close[0]!r}?" if close
+            else f"the known keys are {', '.join(choices)}")
+    return f"{where}: unknown {what} {key!r}; {hint}"
+
+
 def locate_problem(problem: str, file: Path) -> str:
     """``problem`` naming the manifest ``file`` where it names ``study.toml`` or a table."""
     if problem.startswith("study.toml"):
@@ -446,7 +457,7 @@ def _parse_design(raw: Any, problems: list[str], notes: list[str]) -> Design:
         return Design()
     known = {f.name for f in fields(Design)}
     for key in sorted(set(raw) - known):
-        notes.append(f"study.toml: unknown key {key!r} in [design] is ignored")
+        problems.append(unknown_key("study.toml [design]", key, known))
     kwargs: dict[str, Any] = {}
     if "groups" not in raw:
         problems.append("study.toml [design] has no 'groups'; list the groups, e.g. "
@@ -527,7 +538,7 @@ def _parse_teams(raw: Any, table: str, design: Design, kind: SourceKind, problem
             problems.append(f"{where} is not a table")
             continue
         for k in sorted(set(entry) - _TEAM_KEYS):
-            notes.append(f"{where}: unknown key {k!r} is ignored")
+            problems.append(unknown_key(where, k, _TEAM_KEYS))
         pid = entry.get("id")
         if not isinstance(pid, (str, int)) or isinstance(pid, bool) or str(pid).strip() == "":
             problems.append(f"{where} has no 'id'; give every team a unique code")

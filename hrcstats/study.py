@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
+import re
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -51,7 +52,8 @@ from hrcstats.sources.ros1_csv import RunLog, read_run
 if TYPE_CHECKING:
     from hrcstats.scoring import StudySurveys
 
-__all__ = ["FORMATS", "Design", "Participant", "Study", "SurveyMode", "load_study"]
+__all__ = ["FORMATS", "Design", "Participant", "Study", "SurveyMode", "collapse_notes",
+           "load_study"]
 
 _READERS: dict[str, Callable[..., RunLog]] = {"ros1-csv": read_run, "mcap": read_mcap_log}
 """One reader per ``[source] kind``: path of a team's logs -> :class:`RunLog`."""
@@ -383,6 +385,39 @@ def _finish_games(games: pd.DataFrame, design: Design) -> pd.DataFrame:
         games, by=design.normalize_distance_by, max_game_s=design.max_game_s
     ) if len(games) else pd.Series(dtype=float)
     return games[list(GAME_COLUMNS)]
+
+
+_NUMBER = re.compile(r"\d+(?:\.\d+)?")
+
+
+def collapse_notes(notes: Sequence[str], ids: Sequence[str] = (), *,
+                   min_repeats: int = 3) -> list[str]:
+    """Notes for reading: the notes that say the same of several participants or files (the
+    same text but for the leading participant id and the numbers) become one line with their
+    count and the participants, so that one timing-jitter line per log file does not bury the
+    notes that matter. Order: as first seen.
+
+    >>> collapse_notes(["A: data.csv: 2 of 70 games jitter", "B: data.csv: 5 of 70 games jitter",
+    ...                 "C: data.csv: 1 of 70 games jitter", "survey: row 3 is empty"],
+    ...                ["A", "B", "C"])
+    ['3 notes of this kind (participants A, B, C), e.g. A: data.csv: 2 of 70 games jitter', \
+'survey: row 3 is empty']
+    """
+    known = set(ids)
+    kinds: dict[str, list[tuple[str, str]]] = {}
+    for note in notes:
+        head, sep, rest = note.partition(": ")
+        who, body = (head, rest) if sep and head in known else ("", note)
+        kinds.setdefault(_NUMBER.sub("#", body), []).append((who, note))
+    out: list[str] = []
+    for members in kinds.values():
+        if len(members) < min_repeats:
+            out += [note for _, note in members]
+            continue
+        names = list(dict.fromkeys(w for w, _ in members if w))
+        named = f" (participants {', '.join(names)})" if names else ""
+        out.append(f"{len(members)} notes of this kind{named}, e.g. {members[0][1]}")
+    return out
 
 
 def load_study(path: str | os.PathLike[str], *, surveys: SurveyMode = "check") -> Study:

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import re
 from pathlib import Path
 
 import numpy as np
@@ -127,10 +126,17 @@ def test_missing_and_invalid_manifest(tmp_path):
         load_study(tmp_path)
 
 
-def test_unknown_keys_are_noted_not_fatal(tiny_study):
-    _edit_toml(tiny_study, "step_s = 0.2", "step_s = 0.2\ncolour = \"blue\"")
-    study = load_study(tiny_study)
-    assert any(re.search(r"unknown key 'colour' in \[design\]", n) for n in study.notes)
+def test_unknown_keys_are_errors_with_the_closest_key(tiny_study):
+    # a misspelt key would otherwise leave its default in force silently
+    _edit_toml(tiny_study, "step_s = 0.2", "step_s = 0.2\ngames_per_blok = 5\ncolour = \"b\"")
+    with pytest.raises(StudyError) as info:
+        load_study(tiny_study)
+    problems = [p.replace(str(tiny_study / "study.toml"), "study.toml")
+                for p in info.value.problems]
+    assert ("study.toml [design]: unknown key 'games_per_blok'; did you mean "
+            "'games_per_block'?") in problems
+    assert any(p.startswith("study.toml [design]: unknown key 'colour'; the known keys are "
+                            "between, ") for p in problems)
 
 
 def test_summary_mentions_groups(tiny_study):
@@ -307,3 +313,19 @@ def test_fuzz_design_values_give_a_clean_error_or_the_same_games(
         pd.testing.assert_frame_equal(loaded.games[list(template_games.columns)],
                                       template_games)
     manifest.unlink()
+
+
+def test_notes_that_say_the_same_of_many_participants_collapse(shared_data, real_study_path):
+    """The real follow-up: one timing-jitter note per participant and log file (8 x 2) read as
+    two lines, each naming the 8 participants; other notes are kept as they are."""
+    from hrcstats.study import collapse_notes
+
+    study = load_study(real_study_path("followup"), surveys="lazy")
+    ids = [p.id for p in study.participants]
+    assert len(study.notes) == 16
+    lines = collapse_notes(study.notes, ids)
+    assert len(lines) == 2
+    for line, name in zip(lines, ("rl_test_data.csv", "rl_data.csv"), strict=True):
+        assert line.startswith("8 notes of this kind (participants " + ", ".join(ids) + ")")
+        assert f": {name}: " in line and "timing jitter" in line
+    assert collapse_notes(["x: a 1", "y: a 2"], ["x", "y"]) == ["x: a 1", "y: a 2"]

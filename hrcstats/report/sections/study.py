@@ -11,6 +11,7 @@ from hrcstats.report.formatting import fmt_num, fmt_range
 from hrcstats.report.inputs import ReportRun, StudyInputs
 from hrcstats.report.options import DataNotesOptions, OverviewOptions, ParticipantsOptions
 from hrcstats.report.views import Section, TableView, html, integer, text
+from hrcstats.study import collapse_notes
 
 __all__ = ["data_notes", "overview", "participants"]
 
@@ -131,14 +132,20 @@ def data_notes(run: ReportRun, opts: DataNotesOptions, title: str) -> Section:
     """What was found while reading the logs (not errors)."""
     sid = "data_notes"
     title = title or "Data notes"
-    notes = run.inputs.study.notes
+    study = run.inputs.study
+    notes = study.notes
     if not notes:
         return Section(sid, title, note="Nothing unusual was found while reading the logs.")
     limit = opts.max_notes
-    shown = notes[:limit]
+    lines = collapse_notes(notes, [t.id for t in (*study.participants, *study.references)])
+    shown = lines[:limit]
     rows = tuple((integer(i), text(n)) for i, n in enumerate(shown, start=1))
-    remarks = (f"{len(notes) - limit} more notes are in tables/data_notes.csv.",) if len(
-        notes) > limit else ()
+    remarks: tuple[str, ...] = ()
+    if len(lines) < len(notes):
+        remarks += (f"Notes that say the same of several participants are shown as one line; "
+                    f"all {len(notes)} are in tables/data_notes.csv.",)
+    if len(lines) > limit:
+        remarks += (f"{len(lines) - limit} more lines are in tables/data_notes.csv.",)
     table = TableView("table-data-notes", "What was found while reading the logs (not errors)",
                       ("#", "Note"), rows, csv="tables/data_notes.csv")
     return Section(sid, title, tables=(table,), remarks=remarks,
