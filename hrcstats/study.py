@@ -192,6 +192,16 @@ class Study:
         """Steps of the participants and the reference teams together."""
         return pd.concat([self.steps, self.reference_steps], ignore_index=True)
 
+    def __repr__(self) -> str:
+        """One line: the title, the groups' sizes, the games and where the study is (the
+        tables are the attributes; :meth:`summary` says more)."""
+        sizes = ", ".join(f"{g} {sum(p.group == g for p in self.participants)}"
+                          for g in self.groups)
+        test = int((self.games["phase"] == "test").sum()) if len(self.games) else 0
+        return (f"<Study {self.title or self.root.name!r}: {len(self.participants)} "
+                f"participants ({sizes}), {len(self.references)} reference team(s), {test} "
+                f"test games, {len(self.steps)} step rows; {self.root}>")
+
     def summary(self) -> str:
         """A few lines describing the study, for the command line."""
         lines = [f"{self.title or self.root.name}: {len(self.participants)} participants"]

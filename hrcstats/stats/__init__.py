@@ -8,7 +8,7 @@ within, subject``) and returns a tidy DataFrame (columns from
 
 from hrcstats.stats.mixed_model import MixedModelResult, linear_mixed_model
 from hrcstats.stats.multiple import adjust_pvalues
-from hrcstats.stats.nonparametric import mann_whitney, normality
+from hrcstats.stats.nonparametric import RepeatedSubjectsWarning, mann_whitney, normality
 from hrcstats.stats.parametric import MixedAnovaResult, mixed_anova, pairwise_tests, welch_t_test
 from hrcstats.stats.robust import (
     BootstrapTestResult,
@@ -23,6 +23,7 @@ __all__ = [
     "BootstrapTestResult",
     "MixedAnovaResult",
     "MixedModelResult",
+    "RepeatedSubjectsWarning",
     "RobustAnovaResult",
     "adjust_pvalues",
     "linear_mixed_model",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Sequence
 from functools import lru_cache
 from typing import Any, Literal
@@ -98,6 +99,28 @@ def _hodges_lehmann(
     return estimate, low, high
 
 
+class RepeatedSubjectsWarning(UserWarning):
+    """A between-subjects test got several rows of one subject, which it counts as
+    independent subjects."""
+
+
+def _warn_repeated_subjects(data: pd.DataFrame, dv: str, subject: str | None,
+                            test: str) -> None:
+    if subject is None or subject not in data.columns or dv not in data.columns:
+        return
+    used = data.loc[data[dv].notna(), subject]
+    counts = used.value_counts()
+    repeated = counts[counts > 1]
+    if len(repeated):
+        warnings.warn(
+            f"{test}: {len(used)} rows of {len(counts)} subjects ({subject!r}), e.g. "
+            f"{repeated.index[0]!r} {int(repeated.iloc[0])} times; the test treats every row as "
+            "an independent subject, which inflates its n and understates p. Aggregate to one "
+            "row per subject first (e.g. one block, or each participant's mean), or pass "
+            "subject=None if the rows are independent.",
+            RepeatedSubjectsWarning, stacklevel=3)
+
+
 def mann_whitney(
     data: pd.DataFrame,
     *,
@@ -108,6 +131,7 @@ def mann_whitney(
     continuity: bool = True,
     order: Sequence[Any] = (),
     confidence: float = 0.95,
+    subject: str | None = "participant",
 ) -> pd.DataFrame:
     """Mann-Whitney U test (Wilcoxon rank-sum test) with effect sizes.
 
@@ -133,6 +157,11 @@ def mann_whitney(
     confidence
         Confidence level of the Hodges-Lehmann interval (one-sided for a one-sided
         ``alternative``, as R).
+    subject
+        The column that identifies a subject (default ``"participant"``, when ``data`` has
+        it; None: no check). The test treats every row as an independent subject, so rows
+        that repeat a subject (every block of every participant) give a
+        :class:`RepeatedSubjectsWarning`: aggregate to one row per subject first.
 
     Returns
     -------
@@ -179,6 +208,7 @@ def mann_whitney(
         raise DesignError(f"method must be 'auto', 'exact' or 'asymptotic', got {method!r}")
     if not 0 < confidence < 1:
         raise DesignError(f"confidence must be between 0 and 1, got {confidence!r}")
+    _warn_repeated_subjects(data, dv, subject, "mann_whitney")
     x, y, levels = _two_groups(data, dv, between, order, "mann_whitney")
     n1, n2 = len(x), len(y)
     pooled = np.concatenate([x, y])

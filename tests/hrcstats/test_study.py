@@ -329,3 +329,10 @@ def test_notes_that_say_the_same_of_many_participants_collapse(shared_data, real
         assert line.startswith("8 notes of this kind (participants " + ", ".join(ids) + ")")
         assert f": {name}: " in line and "timing jitter" in line
     assert collapse_notes(["x: a 1", "y: a 2"], ["x", "y"]) == ["x: a 1", "y: a 2"]
+
+
+def test_a_study_prints_as_one_line(tiny_study):
+    study = load_study(tiny_study)
+    text = repr(study)
+    assert text.startswith("<Study ") and "\n" not in text and len(text) < 300
+    assert f"{len(study.participants)} participants" in text

@@ -136,3 +136,21 @@ def test_normality_errors():
         normality(d, dv="y", by="g")
     one = normality(d, dv="y")
     assert one.at[0, "source"] == "all" and one.at[0, "n"] == 5
+
+
+def test_repeated_subjects_are_warned_about():
+    """Every block of every participant given to a between-subjects test: a warning that
+    names the column and an example; one row per participant: none."""
+    import warnings
+
+    from hrcstats.stats import RepeatedSubjectsWarning
+
+    rows = pd.DataFrame({"participant": [f"P{i}" for i in range(6) for _ in range(3)],
+                         "group": ["a"] * 9 + ["b"] * 9, "y": np.arange(18.0)})
+    with pytest.warns(RepeatedSubjectsWarning, match=r"18 rows of 6 subjects \('participant'\)"):
+        mann_whitney(rows, dv="y", between="group")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        one = rows.groupby(["participant", "group"], as_index=False)["y"].mean()
+        mann_whitney(one, dv="y", between="group")
+        mann_whitney(rows, dv="y", between="group", subject=None)
