@@ -248,7 +248,8 @@ def write_report(context: ReportContext, kind: ReportKind, out_dir: str | os.Pat
         (tmp / "tables").mkdir()
         (tmp / "figures").mkdir()
         for name, frame in sorted(context.csv_tables.items()):
-            _write_csv(frame, tmp / "tables" / f"{name}.csv")
+            if len(frame.columns):  # a test that could not run leaves no table, not a blank file
+                _write_csv(frame, tmp / "tables" / f"{name}.csv")
         for fig in context.figures:
             (tmp / fig.svg_path).write_bytes(fig.svg)
             (tmp / fig.png_path).write_bytes(fig.png)

@@ -644,6 +644,13 @@ def _bootstrap_setup(
         data, dv=dv, between=between, within=within, subject=subject, incomplete=incomplete,
         between_order=between_order, within_order=within_order, what=what,
     )
+    small = [f"{g!r} has {int(n)}" for g, n in zip(layout.between_levels, layout.n_per_group,
+                                                    strict=True) if n < 2]
+    if small:
+        raise DesignError(
+            f"{what} needs at least 2 subjects in every group ({', '.join(small)}): a group of "
+            "one subject resamples to itself, so its bootstrap distribution has no spread and "
+            "the test's statistic and p are meaningless (the statistic comes out infinite, p = 0)")
     return layout, fn, nboot
 
 

@@ -366,3 +366,17 @@ def test_table_dtypes(rng):
                 "tr"]:
         assert table[col].dtype == np.float64, col
     assert table["n"].dtype.kind == "i"
+
+
+def test_bootstrap_tests_refuse_a_group_of_one_subject():
+    """One subject per group resamples to itself: sppba, sppbb and sppbi refuse it, naming the
+    groups, instead of an infinite statistic and p = 0."""
+    from hrcstats.stats import sppba, sppbb, sppbi
+
+    rng = np.random.default_rng(0)
+    rows = [(f"P{i}", g, b, float(rng.normal()))
+            for i, g in enumerate(["a", "b", "b"]) for b in range(3)]
+    data = pd.DataFrame(rows, columns=["participant", "group", "block", "y"])
+    for test in (sppba, sppbb, sppbi):
+        with pytest.raises(DesignError, match=r"at least 2 subjects in every group \('a' has 1\)"):
+            test(data, dv="y", between="group", within="block", subject="participant", nboot=50)
