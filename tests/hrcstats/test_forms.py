@@ -534,3 +534,20 @@ def test_xlsx_cells_right_of_the_last_header_are_reported_not_read(tmp_path):
     assert width.row == 3 and "cells to the right of the last headed column" in width.message
     got = result.responses.set_index(["participant", "item"])["value"]
     assert got[("P2", "ipip01")] == 5.0 and got[("P2", "ipip02")] == 1.0
+
+
+def test_the_forms_own_greek_answers_are_declared_categories(tmp_path, answers):
+    """The real export's answers '< 1 έτους', '> 5 ετών' (gaming) and 'Αμφίχειρας' (hand) are
+    the form's categories lt1, gt5 and both, not undeclared answers kept in Greek."""
+    header, rows = _q1_greek_rows(answers)
+    hand, games = 2 + 2, 2 + 5  # after Timestamp and the participant code
+    rows[0][hand], rows[0][games] = "Αμφίχειρας", "< 1 έτους"
+    rows[1][games] = "> 5 ετών"
+    result = score_survey(_write_csv(tmp_path / "q1.csv", header, rows))
+    demo = result.responses[result.responses["instrument"] == "demographics"]
+    coded = demo.set_index(["participant", "item"])["answer"]
+    first, second = rows[0][1], rows[1][1]
+    assert coded[(first, "dem_hand")] == "both" and coded[(first, "game_exp")] == "lt1"
+    assert coded[(second, "game_exp")] == "gt5"
+    assert not any("not a declared category" in n or "not declared" in n
+                   for n in result.notes), result.notes
