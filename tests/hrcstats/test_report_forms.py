@@ -77,6 +77,9 @@ def test_table_6_1_from_the_greek_export(built):
     assert (demo["n"] == 7).all()  # 8 study participants, N2 missing, T3 counted once
     # _q1_greek_rows: the i-th row of the export answers 'Άνδρας' when i is even
     assert demo.loc["dem_gender", "summary"] == "4 Man, 3 Woman"
+    # and is 20 + i years old: the 7 study participants scored are rows 0-6 (X9, row 7, is
+    # not in the study), so 20-26: M 23.0, SD 2.16 (n - 1)
+    assert demo.loc["dem_age", "summary"] == "M = 23.0 \u00b1 2.2 years (range 20\u201326)"
 
 
 def test_table_6_2_has_the_authors_subscales_and_the_labelled_thesis_score(built):

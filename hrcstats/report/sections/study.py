@@ -110,8 +110,10 @@ def _demographics(inp: StudyInputs, items: tuple[str, ...]
         categories = {c.code: c.en for c in definition.categories} if definition else {}
         numeric = pd.to_numeric(values, errors="coerce")
         if len(values) and numeric.notna().all() and not categories:
-            summary = (f"{fmt_range(numeric.min(), numeric.max())} years"
-                       if item == "dem_age" else fmt_range(numeric.min(), numeric.max()))
+            unit = " years" if item == "dem_age" else ""
+            sd = f" \u00b1 {fmt_num(numeric.std(ddof=1), 1)}" if len(numeric) > 1 else ""
+            summary = (f"M = {fmt_num(numeric.mean(), 1)}{sd}{unit} "
+                       f"(range {fmt_range(numeric.min(), numeric.max())})")
         else:
             counts = values.replace(categories).value_counts()
             counts = counts.sort_index().sort_values(ascending=False, kind="stable")
