@@ -55,27 +55,59 @@ class SurveyScores:
     notes: tuple[str, ...]
 
     def wide(self) -> pd.DataFrame:
-        """One row per participant (and occasion), one column ``<instrument>_<subscale>``."""
+        """One row per participant (and occasion), one column ``<instrument>_<subscale>``;
+        then, for every instrument without scores (the demographics), one column
+        ``<instrument>_<item>`` of its answers (the category code, or the number of a numeric
+        item), so that characteristics such as age and gender export as covariates."""
         s = self.scores
-        if s.empty:
+        extra = self._unscored_columns()
+        if s.empty and extra is None:
             return pd.DataFrame(columns=["participant"])
-        s = s.assign(column=s["instrument"] + "_" + s["subscale"])
-        order = list(dict.fromkeys(s["column"]))
         index = ["participant", "group", "occasion"]
-        wide = s.pivot_table(index=index, columns="column", values="score", aggfunc="first",
-                             dropna=False, sort=False)
-        wide = wide.reindex(columns=order).reset_index()
-        wide.columns.name = None
-        first_row = s.drop_duplicates(["participant", "occasion"])
-        wide = wide.set_index(["participant", "occasion"]).loc[
-            list(zip(first_row["participant"], first_row["occasion"], strict=True))
-        ].reset_index()
-        wide = wide[["participant", "group", "occasion", *order]]
+        if s.empty:
+            assert extra is not None
+            wide = extra
+            order: list[str] = []
+        else:
+            s = s.assign(column=s["instrument"] + "_" + s["subscale"])
+            order = list(dict.fromkeys(s["column"]))
+            wide = s.pivot_table(index=index, columns="column", values="score",
+                                 aggfunc="first", dropna=False, sort=False)
+            wide = wide.reindex(columns=order).reset_index()
+            wide.columns.name = None
+            first_row = s.drop_duplicates(["participant", "occasion"])
+            wide = wide.set_index(["participant", "occasion"]).loc[
+                list(zip(first_row["participant"], first_row["occasion"], strict=True))
+            ].reset_index()
+            wide = wide[["participant", "group", "occasion", *order]]
+            if extra is not None:  # the scores' rows in their order, then rows without scores
+                keys = pd.MultiIndex.from_frame(wide[index])
+                rest = extra[~pd.MultiIndex.from_frame(extra[index]).isin(keys)]
+                wide = pd.concat([wide.merge(extra, on=index, how="left", sort=False), rest],
+                                 ignore_index=True)
         if (wide["group"] == "").all():
             wide = wide.drop(columns="group")
         if (wide["occasion"] == "").all():
             wide = wide.drop(columns="occasion")
-        return wide
+        return wide.reset_index(drop=True)
+
+    def _unscored_columns(self) -> pd.DataFrame | None:
+        r = self.responses
+        if r.empty:
+            return None
+        scored = set(self.scores["instrument"]) if not self.scores.empty else set()
+        r = r[~r["instrument"].isin(scored)]
+        if r.empty:
+            return None
+        r = r.assign(column=r["instrument"] + "_" + r["item"],
+                     cell=r["value"].astype(object).where(r["value"].notna(), r["answer"]))
+        order = list(dict.fromkeys(r["column"]))
+        index = ["participant", "group", "occasion"]
+        table = r.pivot_table(index=index, columns="column", values="cell", aggfunc="first",
+                              dropna=False, sort=False)
+        table = table.reindex(columns=order).reset_index()
+        table.columns.name = None
+        return table
 
     def to_frame(self) -> pd.DataFrame:
         return self.wide()

@@ -551,3 +551,22 @@ def test_the_forms_own_greek_answers_are_declared_categories(tmp_path, answers):
     assert coded[(second, "game_exp")] == "gt5"
     assert not any("not a declared category" in n or "not declared" in n
                    for n in result.notes), result.notes
+
+
+def test_demographics_export_as_columns(tmp_path, answers):
+    """`-i demographics` (unscored) writes its answers as columns, the category codes and the
+    numbers of numeric items, beside the scores of the scored instruments."""
+    header, rows = _q1_greek_rows(answers)
+    path = _write_csv(tmp_path / "q1.csv", header, rows)
+    out = tmp_path / "demo.csv"
+    res = runner.invoke(app, ["score", str(path), "--form", "thesis-q1", "-i", "demographics",
+                              "-i", "ipip50", "--out", str(out)])
+    assert res.exit_code == 0, res.output
+    got = pd.read_csv(out).set_index("participant")
+    ids = [r[1] for r in rows]
+    assert list(got.index) == ids
+    assert got["demographics_dem_age"].tolist() == [20 + i for i in range(len(ids))]
+    assert got["demographics_dem_gender"].tolist() == [
+        "woman" if i % 2 else "man" for i in range(len(ids))]
+    assert (got["demographics_game_exp"] == "lt1").all()
+    assert "ipip50_E" in got.columns
