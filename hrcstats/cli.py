@@ -116,7 +116,15 @@ def _table_command(build: Callable[[pd.DataFrame], pd.DataFrame], study: Path, p
     with _user_errors():
         # the questionnaires are not read: a bad survey export does not stop the game tables
         loaded = load_study(study, surveys="lazy")
-        _write_csv(build(_games(loaded, phase, normalize)), out, _study_inputs(loaded))
+        table = build(_games(loaded, phase, normalize))
+        # the normalisation of the distance travels with the numbers
+        used = (loaded.design.normalize_distance_by if normalize is Normalization.study
+                else normalize.value)
+        column = ("mean_normalized_distance" if "mean_normalized_distance" in table
+                  else "normalized_distance")
+        if column in table:
+            table.insert(table.columns.get_loc(column) + 1, "distance_normalization", used)
+        _write_csv(table, out, _study_inputs(loaded))
 
 
 @app.command()

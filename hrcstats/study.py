@@ -217,7 +217,9 @@ class Study:
                     f"  {phase} games: {len(sub)} in {sub['block'].max()} blocks per participant "
                     f"at most; {int(sub['outcome'].eq('win').sum())} won"
                 )
-        lines.append(f"  step rows: {len(self.steps)}")
+        ref = f", {len(self.reference_steps):,} of the reference teams" if self.references else ""
+        lines.append(f"  step rows (agent decisions): {len(self.steps):,} of the participants"
+                     f"{ref}; a game's closing all-zero log row is not counted")
         return "\n".join(lines)
 
 

@@ -39,7 +39,11 @@ def test_games_csv_to_stdout(tiny_study):
     result = runner.invoke(app, ["games", str(tiny_study), "--phase", "all"])
     assert result.exit_code == 0, result.output
     table = pd.read_csv(io.StringIO(result.stdout))
-    assert list(table.columns) == list(GAME_COLUMNS)
+    # the library's columns, with the normalisation of the distance right after it
+    want = list(GAME_COLUMNS)
+    want.insert(want.index("normalized_distance") + 1, "distance_normalization")
+    assert list(table.columns) == want
+    assert table["distance_normalization"].eq("max_game").all()  # the study's default
     assert len(table) == 4 * (6 + 4)
 
 
@@ -48,8 +52,13 @@ def test_blocks_to_file(tiny_study, tmp_path):
     result = runner.invoke(app, ["blocks", str(tiny_study), "--out", str(out)])
     assert result.exit_code == 0, result.output
     table = pd.read_csv(out)
-    assert list(table.columns) == list(BLOCK_COLUMNS)
+    want = list(BLOCK_COLUMNS)
+    want.insert(want.index("mean_normalized_distance") + 1, "distance_normalization")
+    assert list(table.columns) == want
     assert table["n_games"].eq(2).all() and table["phase"].eq("test").all()
+    again = runner.invoke(app, ["blocks", str(tiny_study), "--normalize", "block_max"])
+    assert pd.read_csv(io.StringIO(again.stdout))["distance_normalization"].eq(
+        "block_max").all()
     assert len(table) == 4 * 3
 
 

@@ -414,3 +414,13 @@ def test_agents_section_gives_each_groups_agent_measures(tiny, plain_report):
             assert got.loc[(g, b), f"{dv}_sd"] == pytest.approx(row[(dv, "std")])
     figures = {p.name for p in (plain_report.parent / "figures").iterdir()}
     assert {"agents.svg", "agents.png"} <= figures
+
+
+def test_the_block_table_names_its_distance_normalisation(plain_report):
+    """The thesis kind normalises by the block's longest game (its statistics' choice); the
+    report's blocks.csv says so in every row, where `hrcstats blocks` says the study's."""
+    blocks = pd.read_csv(plain_report.parent / "tables" / "blocks.csv")
+    assert blocks["distance_normalization"].eq("block_max").all()
+    columns = list(blocks.columns)
+    assert columns.index("distance_normalization") == columns.index(
+        "mean_normalized_distance") + 1

@@ -155,6 +155,8 @@ def learning_curves(run: ReportRun, opts: LearningCurvesOptions, title: str) -> 
     table = TableView("table-learning-curves", "Wins and mean score per test block", header, rows,
                       csv="tables/learning_curves.csv", note=sd_note(opts.ddof))
     blocks = pd.concat([inp.blocks, inp.ref_blocks], ignore_index=True)
+    blocks.insert(blocks.columns.get_loc("mean_normalized_distance") + 1,
+                  "distance_normalization", inp.normalization)
     return Section(sid, title or "Learning curves", figures=tuple(figures), tables=(table,),
                    csv_tables={"learning_curves": summary, "blocks": blocks})
 

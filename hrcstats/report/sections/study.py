@@ -38,7 +38,11 @@ def overview(run: ReportRun, opts: OverviewOptions, title: str) -> Section:
                             f"({design.max_steps} agent steps of {fmt_num(design.step_s, 1)} s); "
                             f"score = reward sum + {design.max_steps}, 0 for a lost game")),
         (text("Normalised distance"), text(inp.normalization_text)),
-        (text("Step rows"), text(f"{len(study.steps) + len(study.reference_steps):,}")),
+        (text("Step rows (agent decisions)"),
+         text(f"{len(study.steps):,} of the participants"
+              + (f", {len(study.reference_steps):,} of the reference teams"
+                 if study.references else "")
+              + "; a game's closing all-zero log row is not counted")),
         (text("Data notes"), text(f"{len(study.notes)} (listed at the end)" if study.notes
                                   else "none")),
     ]
