@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Annotated
 
+import pandas as pd
 import typer
 
 from hrcstats.errors import HrcStatsError
@@ -38,6 +39,25 @@ def _pairs(values: list[str] | None, option: str, sep: str) -> dict[str, str]:
 
 
 # ---- hrcstats score ---------------------------------------------------------------------------
+def _reliability_lines(table: pd.DataFrame) -> list[str]:
+    """One line per item-based subscale: Cronbach's alpha with its interval, McDonald's omega,
+    n, k and the published value (the full table: ``--reliability FILE``)."""
+    lines = []
+    for r in table.itertuples():
+        occasion = f" ({r.occasion})" if getattr(r, "occasion", "") else ""
+        parts = [f"alpha {_num(r.alpha)} [{_num(r.alpha_ci_low)}, {_num(r.alpha_ci_high)}]",
+                 f"omega {_num(r.omega)}", f"n {r.n}, {r.k} items"]
+        if getattr(r, "published", ""):
+            parts.append(f"published {r.published}")
+        lines.append(f"{r.instrument} {r.subscale}{occasion}: " + "; ".join(parts))
+    return lines
+
+
+def _num(value: object) -> str:
+    v = pd.to_numeric(pd.Series([value]), errors="coerce").iloc[0]
+    return "-" if pd.isna(v) else f"{float(v):.2f}"
+
+
 def score(
     file: Annotated[Path, typer.Argument(help="Survey export (CSV, TSV or XLSX).")],
     instrument: Annotated[list[str] | None, typer.Option(
@@ -124,6 +144,8 @@ def score(
         raise typer.Exit(code=1) from None
     for note in result.notes:
         typer.echo(f"note: {note}", err=True)
+    for line in _reliability_lines(result.reliability):
+        typer.echo(f"reliability: {line}", err=True)
     for p in result.problems:
         typer.echo(f"problem: {p.message}", err=True)
     if out is None:

@@ -570,3 +570,19 @@ def test_demographics_export_as_columns(tmp_path, answers):
         "woman" if i % 2 else "man" for i in range(len(ids))]
     assert (got["demographics_game_exp"] == "lt1").all()
     assert "ipip50_E" in got.columns
+
+
+def test_score_shows_the_reliability_of_every_subscale(tmp_path, answers):
+    """`hrcstats score` prints one reliability line per item-based subscale (the alpha of the
+    reliability table, with its interval and the published value) without --reliability."""
+    path = _write_csv(tmp_path / "q1.csv", *_q1_greek_rows(answers))
+    res = runner.invoke(app, ["score", str(path), "--out", str(tmp_path / "s.csv")])
+    assert res.exit_code == 0, res.output
+    lines = [x for x in res.output.splitlines() if x.startswith("reliability: ")]
+    table = score_survey(path).reliability
+    assert len(lines) == len(table)
+    first = table.iloc[0]
+    occasion = f" ({first['occasion']})" if first["occasion"] else ""
+    assert lines[0].startswith(f"reliability: {first['instrument']} {first['subscale']}"
+                               f"{occasion}: alpha {first['alpha']:.2f} [")
+    assert any("published" in x for x in lines)
