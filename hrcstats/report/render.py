@@ -31,6 +31,7 @@ from hrcstats.outputs import check_output_folder, replace_output, write_csv
 from hrcstats.report.context import build_context
 from hrcstats.report.formatting import FILTERS
 from hrcstats.report.kinds import ReportKind, SectionSpec, check_kind_for_study, load_kind
+from hrcstats.report.paste import docx_document, latex_document
 from hrcstats.report.views import ReportContext
 from hrcstats.resources import reports_dir
 from hrcstats.study import Study, load_study
@@ -250,6 +251,11 @@ def write_report(context: ReportContext, kind: ReportKind, out_dir: str | os.Pat
         for name, frame in sorted(context.csv_tables.items()):
             if len(frame.columns):  # a test that could not run leaves no table, not a blank file
                 _write_csv(frame, tmp / "tables" / f"{name}.csv")
+        views = [t for s in context.sections for t in s.tables]
+        title = f"{context.title}: {context.study_title}"
+        (tmp / "tables" / "tables.tex").write_text(latex_document(views, title),
+                                                   encoding="utf-8", newline="\n")
+        (tmp / "tables" / "tables.docx").write_bytes(docx_document(views, title))
         for fig in context.figures:
             (tmp / fig.svg_path).write_bytes(fig.svg)
             (tmp / fig.png_path).write_bytes(fig.png)
