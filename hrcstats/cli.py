@@ -198,8 +198,13 @@ def report(
         Path | None,
         typer.Option(help="A second study folder to show side by side.", show_default=False),
     ] = None,
+    figures: Annotated[
+        str,
+        typer.Option(help="Formats of the figure files, of svg (text stays text), png (300 "
+                     "dpi) and pdf (embedded fonts), e.g. pdf,svg,png."),
+    ] = "svg,png",
 ) -> None:
-    """Write the HTML report of STUDY: index.html, tables/*.csv and figures/ (SVG and PNG).
+    """Write the HTML report of STUDY: index.html, tables/ (CSV, LaTeX, Word) and figures/.
 
     Example: hrcstats report my_study/ --compare other_study/
     """
@@ -212,7 +217,8 @@ def report(
         def progress(message: str) -> None:
             status.update(f"report: {message}")
 
-        path = build_report(study, out_dir=out, kind=kind, compare=compare, progress=progress)
+        path = build_report(study, out_dir=out, kind=kind, compare=compare, progress=progress,
+                            figures=[f for f in figures.split(",") if f.strip()])
     typer.echo(f"wrote {path}")
 
 

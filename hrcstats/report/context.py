@@ -8,7 +8,7 @@ sections, figures and tables. Nothing here writes files or renders HTML (see
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from datetime import datetime
 from typing import Any
@@ -37,6 +37,7 @@ def build_context(
     css: str = "",
     progress: ProgressFn | None = None,
     template_for: Callable[[SectionSpec], str] | None = None,
+    figure_formats: Sequence[str] = ("svg", "png"),
 ) -> ReportContext:
     """Compute every section of ``kind`` for ``study``.
 
@@ -66,7 +67,7 @@ def build_context(
     if compare is not None and not any(s.id == "comparison" for s in specs):
         notes_at = next((i for i, s in enumerate(specs) if s.id == "data_notes"), len(specs))
         specs.insert(notes_at, kind.spec("comparison"))
-    figures = FigureMaker()
+    figures = FigureMaker(pdf="pdf" in figure_formats)
     run = ReportRun(StudyInputs(study, kind.options), figures,
                     StudyInputs(compare, kind.options) if compare is not None else None)
     sections = []
@@ -98,4 +99,5 @@ def build_context(
         version=__version__,
         generated_at=generated_at.isoformat(timespec="seconds") if generated_at else "",
         css=Markup(css),
+        figure_formats=tuple(figure_formats),
     )

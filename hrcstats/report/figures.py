@@ -28,11 +28,12 @@ from matplotlib.typing import RcKeyType
 
 from hrcstats.report.views import FigureView, Section
 
-__all__ = ["PNG_DPI", "STYLE", "FigureMaker", "available_cpus"]
+__all__ = ["FIGURE_FORMATS", "PNG_DPI", "STYLE", "FigureMaker", "available_cpus"]
 
 STYLE: dict[RcKeyType, Any] = {
     "svg.hashsalt": "hrcstats",
-    "svg.fonttype": "path",
+    "svg.fonttype": "none",
+    "pdf.fonttype": 42,
     "font.family": "DejaVu Sans",
     "font.size": 9,
     "axes.titlesize": 10,
@@ -41,13 +42,19 @@ STYLE: dict[RcKeyType, Any] = {
     "figure.dpi": 100,
     "text.parse_math": False,
 }
-"""The matplotlib settings of every report figure (a fixed hash salt and fonts drawn as paths
-make the SVG bytes the same on every machine). Text is never parsed as mathtext: the figures
+"""The matplotlib settings of every report figure. Text stays text, which a journal's editor
+or Inkscape can edit: SVG ``<text>`` elements in DejaVu Sans, TrueType fonts embedded in the PDF
+(``pdf.fonttype`` 42; never Type 3); a fixed hash salt keeps the SVG bytes the same on every
+run. Text is never parsed as mathtext: the figures
 show ids, group names and titles of the study, and a ``$`` in one of them (``$x^$``) would
 otherwise stop the whole report."""
 
-PNG_DPI = 110
-"""Resolution of the PNG files."""
+PNG_DPI = 300
+"""Resolution of the PNG files (print quality: a 3.3-inch journal column is 990 pixels)."""
+
+FIGURE_FORMATS = ("svg", "png", "pdf")
+"""The formats a report can write its figures in (``hrcstats report --figures``); the page
+embeds the SVG whatever is chosen."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -58,10 +65,12 @@ class _Job:
     draw: Callable[[Figure], None]
     size: tuple[float, float]
     layout: Literal["constrained"] | None
+    pdf: bool = False
 
 
-def _render(job: _Job) -> tuple[bytes, bytes]:
-    """Draw one figure and return its SVG and PNG bytes (the same on every run)."""
+def _render(job: _Job) -> tuple[bytes, bytes, bytes]:
+    """Draw one figure and return its SVG, PNG and (if asked) PDF bytes (the same on every
+    run)."""
     with matplotlib.rc_context(STYLE):
         fig = Figure(figsize=job.size, layout=job.layout)
         job.draw(fig)
@@ -70,9 +79,13 @@ def _render(job: _Job) -> tuple[bytes, bytes]:
         fig.set_layout_engine("none")  # keep the positions found for the SVG: lay out once
         png = io.BytesIO()
         fig.savefig(png, format="png", dpi=PNG_DPI, metadata={"Software": None})
+        pdf = io.BytesIO()
+        if job.pdf:
+            fig.savefig(pdf, format="pdf", metadata={"CreationDate": None, "ModDate": None,
+                                                      "Creator": None, "Producer": None})
     data = svg.getvalue()
     start = data.find(b"<svg")
-    return (data[start:] if start > 0 else data), png.getvalue()
+    return (data[start:] if start > 0 else data), png.getvalue(), pdf.getvalue()
 
 
 _PENDING: tuple[_Job, ...] = ()
@@ -80,7 +93,7 @@ _PENDING: tuple[_Job, ...] = ()
 drawing functions are closures over the study's tables and cannot be pickled)."""
 
 
-def _render_pending(index: int) -> tuple[bytes, bytes]:
+def _render_pending(index: int) -> tuple[bytes, bytes, bytes]:
     return _render(_PENDING[index])
 
 
@@ -92,7 +105,7 @@ def available_cpus() -> int:
         return os.cpu_count() or 1
 
 
-def _render_all(jobs: Sequence[_Job]) -> list[tuple[bytes, bytes]]:
+def _render_all(jobs: Sequence[_Job]) -> list[tuple[bytes, bytes, bytes]]:
     """Render every job, on several CPUs where the machine has them and processes can be forked
     (each figure is drawn by one process from start to end, so the bytes do not depend on how
     many there are)."""
@@ -119,8 +132,10 @@ def _render_all(jobs: Sequence[_Job]) -> list[tuple[bytes, bytes]]:
 class FigureMaker:
     """Collects the report's figures and draws them all at the end; each name is used once."""
 
-    def __init__(self) -> None:
+    def __init__(self, pdf: bool = False) -> None:
         self._jobs: dict[str, _Job] = {}
+        self.pdf = pdf
+        """Draw every figure as PDF too."""
 
     def make(self, name: str, caption: Any, alt: str, draw: Callable[[Figure], None],
              size: tuple[float, float] = (6.4, 3.6),
@@ -148,7 +163,7 @@ class FigureMaker:
         """
         if name in self._jobs:
             raise AssertionError(f"figure name {name!r} used twice")  # internal invariant
-        self._jobs[name] = _Job(name, draw, size, layout)
+        self._jobs[name] = _Job(name, draw, size, layout, self.pdf)
         return FigureView(id=f"figure-{name}", caption=caption, alt=alt, svg=b"", png=b"",
                           name=name)
 
@@ -157,5 +172,6 @@ class FigureMaker:
         jobs = list(self._jobs.values())
         images = dict(zip((j.name for j in jobs), _render_all(jobs), strict=True))
         self._jobs.clear()
-        return [replace(s, figures=tuple(replace(f, svg=images[f.name][0], png=images[f.name][1])
+        return [replace(s, figures=tuple(replace(f, svg=images[f.name][0], png=images[f.name][1],
+                                                 pdf=images[f.name][2])
                                          for f in s.figures)) for s in sections]

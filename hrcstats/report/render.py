@@ -29,6 +29,7 @@ from jinja2.sandbox import ImmutableSandboxedEnvironment, SecurityError
 from hrcstats.errors import HrcStatsError
 from hrcstats.outputs import check_output_folder, replace_output, write_csv
 from hrcstats.report.context import build_context
+from hrcstats.report.figures import FIGURE_FORMATS
 from hrcstats.report.formatting import FILTERS
 from hrcstats.report.kinds import ReportKind, SectionSpec, check_kind_for_study, load_kind
 from hrcstats.report.paste import docx_document, latex_document
@@ -257,8 +258,9 @@ def write_report(context: ReportContext, kind: ReportKind, out_dir: str | os.Pat
                                                    encoding="utf-8", newline="\n")
         (tmp / "tables" / "tables.docx").write_bytes(docx_document(views, title))
         for fig in context.figures:
-            (tmp / fig.svg_path).write_bytes(fig.svg)
-            (tmp / fig.png_path).write_bytes(fig.png)
+            for fmt, data in (("svg", fig.svg), ("png", fig.png), ("pdf", fig.pdf)):
+                if fmt in context.figure_formats:
+                    (tmp / f"figures/{fig.name}.{fmt}").write_bytes(data)
         (tmp / "index.html").write_text(html, encoding="utf-8", newline="")
     return out / "index.html"
 
@@ -271,6 +273,7 @@ def build_report(
     compare: Study | str | os.PathLike[str] | None = None,
     generated_at: datetime | None = None,
     progress: Callable[[str], None] | None = None,
+    figures: Sequence[str] = ("svg", "png"),
 ) -> Path:
     """Compute, render and write the report of a study.
 
@@ -293,6 +296,9 @@ def build_report(
         study give byte-identical files.
     progress
         Called with a short message at each long step.
+    figures
+        The formats the figures are written in, of ``svg`` (text as text), ``png`` (300 dpi)
+        and ``pdf`` (embedded TrueType fonts); the page embeds the SVG whatever is chosen.
 
     Returns
     -------
@@ -307,6 +313,11 @@ def build_report(
     >>> build_report(example_study_path(), out_dir=out).name
     'index.html'
     """
+    formats = tuple(dict.fromkeys(str(f).strip().lower() for f in figures))
+    unknown = [f for f in formats if f not in FIGURE_FORMATS]
+    if unknown or not formats:
+        raise ReportError(f"figure formats {list(figures)}: choose from "
+                          f"{', '.join(FIGURE_FORMATS)} (e.g. --figures pdf,svg,png)")
     say = progress or (lambda message: None)
     report_kind = load_kind(Path(kind) if not isinstance(kind, str) else kind)
     if not isinstance(study, Study):
@@ -322,6 +333,7 @@ def build_report(
     css_path = reports_dir() / "_shared" / "report.css"
     css = css_path.read_text(encoding="utf-8") if css_path.is_file() else ""
     context = build_context(study, report_kind, compare=compare, generated_at=generated_at,
-                            css=css, progress=say, template_for=_template_chooser(report_kind))
+                            css=css, progress=say, template_for=_template_chooser(report_kind),
+                            figure_formats=formats)
     say("writing the report")
     return write_report(context, report_kind, target, inputs=inputs)

@@ -121,8 +121,9 @@ class FigureView:
         What the figure shows.
     alt
         Alternative text.
-    svg, png
-        The image bytes (written to ``figures/<name>.svg`` and ``.png``).
+    svg, png, pdf
+        The image bytes (written to ``figures/<name>.svg``, ``.png`` and ``.pdf``; ``pdf`` is
+        empty unless the report asks for PDF figures).
     name
         File name stem.
     number
@@ -136,6 +137,7 @@ class FigureView:
     png: bytes
     name: str
     number: int = 0
+    pdf: bytes = b""
 
     @property
     def src(self) -> str:
@@ -149,6 +151,10 @@ class FigureView:
     @property
     def png_path(self) -> str:
         return f"figures/{self.name}.png"
+
+    @property
+    def pdf_path(self) -> str:
+        return f"figures/{self.name}.pdf"
 
 
 @dataclass(frozen=True, slots=True)
@@ -228,6 +234,7 @@ class ReportContext:
     version: str
     generated_at: str = ""
     css: Any = ""
+    figure_formats: tuple[str, ...] = ("svg", "png")
 
     @property
     def figures(self) -> tuple[FigureView, ...]:

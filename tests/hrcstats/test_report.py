@@ -424,3 +424,30 @@ def test_the_block_table_names_its_distance_normalisation(plain_report):
     columns = list(blocks.columns)
     assert columns.index("distance_normalization") == columns.index(
         "mean_normalized_distance") + 1
+
+
+def test_figures_for_papers_keep_their_text_and_print_at_300_dpi(tiny, tmp_path):
+    """--figures pdf,svg,png: SVG text is <text> (no glyphs drawn as paths), the PDF embeds
+    TrueType fonts (no Type 3), the PNG says 300 dpi (11,811 pixels per metre in its pHYs
+    chunk); the same study gives the same bytes."""
+    import struct
+
+    a = build_report(tiny, out_dir=tmp_path / "a", figures=["pdf", "svg", "png"]).parent
+    b = build_report(tiny, out_dir=tmp_path / "b", figures=["pdf", "svg", "png"]).parent
+    names = sorted(p.name for p in (a / "figures").iterdir())
+    stems = {Path(n).stem for n in names}
+    assert names == sorted(f"{s}.{x}" for s in stems for x in ("pdf", "png", "svg"))
+    for stem in stems:
+        svg = (a / "figures" / f"{stem}.svg").read_text()
+        assert "<text" in svg and "DejaVuSans-" not in svg, stem
+        pdf = (a / "figures" / f"{stem}.pdf").read_bytes()
+        assert b"/FontFile2" in pdf and b"/Type3" not in pdf, stem
+        png = (a / "figures" / f"{stem}.png").read_bytes()
+        at = png.index(b"pHYs")
+        assert struct.unpack(">IIB", png[at + 4: at + 13]) == (11811, 11811, 1), stem
+    for name in names:
+        assert (a / "figures" / name).read_bytes() == (b / "figures" / name).read_bytes(), name
+    only_png = build_report(tiny, out_dir=tmp_path / "c", figures=["png"]).parent
+    assert {p.suffix for p in (only_png / "figures").iterdir()} == {".png"}
+    with pytest.raises(ReportError, match="choose from svg, png, pdf"):
+        build_report(tiny, out_dir=tmp_path / "d", figures=["eps"])
