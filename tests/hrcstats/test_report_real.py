@@ -100,3 +100,18 @@ def test_agents_section_without_step_data(real_study_path, tmp_path):
     html = out.read_text(encoding="utf-8")
     section = html[html.index('id="section-agents"'):]
     assert "No step data for the test games" in section[:2000]
+
+
+def test_the_real_reports_latex_tables_compile(real_report, tmp_path):
+    """The real main study's tables.tex through Debian's pdflatex (skipped without it)."""
+    import shutil
+    import subprocess
+
+    if shutil.which("pdflatex") is None:
+        pytest.skip("pdflatex not installed (apt-get install texlive-latex-recommended)")
+    shutil.copy(real_report.parent / "tables" / "tables.tex", tmp_path / "tables.tex")
+    run = subprocess.run(["pdflatex", "-interaction=nonstopmode", "-halt-on-error",
+                          "tables.tex"], cwd=tmp_path, capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 0, run.stdout[-3000:]
+    assert "Missing character" not in (tmp_path / "tables.log").read_text(errors="replace")
