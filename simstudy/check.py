@@ -1221,7 +1221,8 @@ def _page(result: CheckResult, figures: Sequence[tuple[str, bytes]]) -> str:
         wall = r["wall_share"]
         out.append(f'<tr{css}><td class="text">{e(str(r["study"]))}</td>'
                    f'<td class="text">{e(str(r["role"]))}</td>'
-                   f'<td class="text">{e(str(r["backend"] or ""))}</td>'
+                   f'<td class="text">{"" if pd.isna(r["backend"]) else e(str(r["backend"]))}'
+                   "</td>"
                    f'<td>{"" if pd.isna(r["seed"]) else int(r["seed"])}</td>'
                    f'<td class="text">{e(str(r["study_group"]))}</td>'
                    f'<td>{int(r["participants"])}</td>'

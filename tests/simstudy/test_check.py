@@ -465,7 +465,7 @@ def test_check_command_reads_checks_and_writes(folders, tmp_path):
 # ---------------------------------------------------------------------------- the studies
 
 
-def test_the_studies_table_gives_each_studys_lead_wall_share_and_pre_training():
+def test_the_studies_table_gives_each_studys_lead_wall_share_and_pre_training(tmp_path):
     """Leads from the last-block medians, wall shares as the mean of blocks 2 on, the
     pre-training as recorded; the sentences count the studies."""
     real = scores("real", {"A": [[0, 10, 20], [0, 30, 40]], "B": [[0, 90, 100], [0, 80, 60]]})
@@ -497,6 +497,8 @@ def test_the_studies_table_gives_each_studys_lead_wall_share_and_pre_training():
     assert pd.isna(b.loc["real", "pretraining_bounded"]) and pd.isna(b.loc["real", "seed"])
     np.testing.assert_allclose(b["pretraining_critic_loss"].iloc[1:], [1, 10, 100])
     assert t[t["group"] == "A"]["pretraining_alpha"].isna().all()
+    page = write_check(result, tmp_path / "o") / "index.html"
+    assert ">nan<" not in page.read_text()  # the real study has no backend: an empty cell
     sentences = result.sentences[-4:]
     assert sentences[0] == ("simulated B ahead of A in the last block in 2 of 3 studies "
                             "(differences -10.0 to 50.0); the real B group is ahead (+50.0)")
