@@ -26,8 +26,10 @@ Usage (from the repository root; needs ../shared/data/roboskel-hrc)::
     PYTHONPATH=$PWD python benchmarks/learner_on_real_data.py [--inits 3] [--updates 14000]
         [--participants AXG,LXG,MXB,SXB] [--simulated STUDY]
 
-``--simulated STUDY`` also prints the drive of a simulated study's agents (their actual actions
-on their own test-block states), for the same comparison with the simulator's own data.
+``--study STUDY --group NoTL`` does the same with the participants of that group of any study
+folder (a simulated study): the learner trained on the simulated teams' training games beside
+the simulated agents' own actions, the same comparison with the simulator's own data. Columns
+``team_*`` describe the agent that played (real, or simulated).
 """
 
 from __future__ import annotations
@@ -75,6 +77,30 @@ def _games(run: Path, phase: str) -> list[pd.DataFrame]:
     return out
 
 
+def study_games(folder: Path, group: str) -> tuple[dict[str, list[pd.DataFrame]],
+                                                   dict[str, list[pd.DataFrame]]]:
+    """Per participant of ``group`` of a study folder, its training and test games as
+    :func:`_games` gives them (columns STATE, NEXT, ``agent_action``, ``won``). A step's next
+    state is the next step's state (the simulator logs no jitter); the last step's velocity is
+    not logged, which does not matter: its transition is terminal."""
+    from hrcstats import load_study
+
+    study = load_study(folder, surveys="lazy")
+    won = {(str(r.participant), r.phase, int(r.game)): r.outcome == "win"
+           for r in study.games.itertuples()}
+    train: dict[str, list[pd.DataFrame]] = {}
+    test: dict[str, list[pd.DataFrame]] = {}
+    steps = study.steps[study.steps["group"] == group]
+    for (pid, phase, game), g in steps.groupby(["participant", "phase", "game"], observed=True):
+        g = g.sort_values("step")
+        state = g[["x", "y", "vx", "vy"]].to_numpy(float)
+        nxt = np.vstack([state[1:], [[g["x_next"].iloc[-1], g["y_next"].iloc[-1], 0.0, 0.0]]])
+        frame = pd.DataFrame(np.hstack([state, nxt]), columns=STATE + NEXT).assign(
+            agent_action=g["agent_action"].to_numpy(int), won=won[(str(pid), phase, int(game))])
+        (train if phase == "train" else test).setdefault(str(pid), []).append(frame)
+    return train, test
+
+
 def transitions(game: pd.DataFrame) -> dict[str, np.ndarray]:
     """What the original game stored for one training game: (s, a, r, s', done), the last
     transition terminal (a win, +10, or a time-out)."""
@@ -117,7 +143,9 @@ def main() -> None:
     ap.add_argument("--inits", type=int, default=3, help="random initialisations per participant")
     ap.add_argument("--updates", type=int, default=14000)
     ap.add_argument("--participants", default="AXG,LXG,MXB,SXB")
-    ap.add_argument("--simulated", type=Path, default=None)
+    ap.add_argument("--study", type=Path, default=None,
+                    help="train on this study folder's participants instead of the real ones")
+    ap.add_argument("--group", default="NoTL", help="the group of --study")
     args = ap.parse_args()
     import torch
     from calibration import _shared
@@ -126,10 +154,16 @@ def main() -> None:
     from simstudy.sac import DiscreteSAC
 
     torch.set_num_threads(1)
-    names = args.participants.split(",")
-    runs = {p: _shared() / "games_info" / FOLLOWUP_RUNS[p] for p in names}
-    train = {p: _games(r, "train") for p, r in runs.items()}
-    test = {p: _games(r, "test") for p, r in runs.items()}
+    if args.study is None:
+        names = args.participants.split(",")
+        runs = {p: _shared() / "games_info" / FOLLOWUP_RUNS[p] for p in names}
+        train = {p: _games(r, "train") for p, r in runs.items()}
+        test = {p: _games(r, "test") for p, r in runs.items()}
+        source = "real"
+    else:
+        train, test = study_games(args.study, args.group)
+        names = sorted(train)
+        source = f"simulated ({args.study}, group {args.group})"
     cfg = preset("thesis-followup").sac
     n = len(names) * args.inits
     rngs = [np.random.default_rng(np.random.SeedSequence([2026, k])) for k in range(n)]
@@ -139,7 +173,7 @@ def main() -> None:
     print(f"# {' '.join(sys.argv)}  (commit {commit})")
     print(f"# the simulator's DiscreteSAC ({cfg.activation}, target entropy "
           f"{cfg.entropy_target:.2f} nats, {args.updates} updates per session), {args.inits} "
-          "initialisations per participant, trained on that participant's real training games")
+          f"initialisations per participant, trained on that participant's {source} training games")
     rows = []
     t0 = time.perf_counter()
     for session in range(1, 8):
@@ -157,15 +191,15 @@ def main() -> None:
             games = test[p][10 * (block - 1): 10 * block]
             steps = pd.concat(games)
             obs = steps[STATE].to_numpy(float)
-            real = drive(obs, one_hot(steps["agent_action"].to_numpy()))
+            played = drive(obs, one_hot(steps["agent_action"].to_numpy()))
             learned = []
             for k in [k for k in range(n) if owner[k] == p]:
                 pol = model.policy(k)
                 learned.append(drive(obs, pol.probabilities(obs)))
             score = float(np.mean([150 + (11 - len(g) if g["won"].iloc[0] else -150)
                                    for g in games]))
-            rows.append({"participant": p, "block": block, "real_score": score,
-                         "real_at_x_wall": at_wall(obs[:, 0]), "real_drive": real,
+            rows.append({"participant": p, "block": block, "team_score": score,
+                         "team_at_x_wall": at_wall(obs[:, 0]), "team_drive": played,
                          "learned_drive_mean": float(np.mean(learned)),
                          "learned_drive_min": float(np.min(learned)),
                          "learned_drive_max": float(np.max(learned)),
@@ -178,18 +212,6 @@ def main() -> None:
         print(f"\n{p}")
         print(table[table.participant == p].drop(columns="participant").set_index("block")
               .round(3).to_string())
-    if args.simulated is not None:
-        from hrcstats import load_study
-
-        sim = load_study(args.simulated)
-        s = sim.steps[sim.steps["phase"] == "test"]
-        print(f"\nsimulated study {args.simulated}: the agents' own drive on their test states")
-        out = {}
-        for (group, part), d in s.groupby(["group", "participant"], observed=True):
-            out[(group, part)] = {int(b): drive(g[["x", "y", "vx", "vy"]].to_numpy(float),
-                                                one_hot(g["agent_action"].to_numpy()))
-                                  for b, g in d.groupby("block", observed=True)}
-        print(pd.DataFrame(out).round(3).to_string())
 
 
 if __name__ == "__main__":
