@@ -255,7 +255,7 @@ def init_study(runs: str | os.PathLike[str], study: str | os.PathLike[str], *,
                             "name (letters, digits, '_', '-', '.'; at most 64 characters); give "
                             "ids in the CSV or another --id-pattern")
     for k, (pattern, group) in enumerate(groups):
-        if k not in used_rules and not any(d.rule == f"pattern {pattern!r}" for d in decisions):
+        if k not in used_rules:
             notes.append(f"the rule {pattern}={group} matched no run it decided")
     seen: dict[str, str] = {}
     for d in decisions:

@@ -12,10 +12,11 @@ from matplotlib.figure import Figure
 
 from hrcstats import plots
 from hrcstats.measures import agent_behaviour
-from hrcstats.report.formatting import fmt_mean_sd, fmt_num, sd_note
+from hrcstats.report.formatting import fmt_num, sd_note
 from hrcstats.report.inputs import ReportRun, StudyInputs
 from hrcstats.report.options import AgentsOptions
-from hrcstats.report.views import Cell, Section, TableView, integer, text
+from hrcstats.report.sections.games import curve_table
+from hrcstats.report.views import Section, TableView
 
 __all__ = ["AGENT_LABELS", "agents"]
 
@@ -50,33 +51,6 @@ def _measures(inp: StudyInputs, phase: str, wall_margin_m: float
     refs = table(study.reference_steps)
     without = [p for p in inp.participant_ids if p not in set(mine["participant"])]
     return mine, refs, without
-
-
-def _table(inp: StudyInputs, mine: pd.DataFrame, refs: pd.DataFrame, ddof: int
-           ) -> tuple[tuple[object, ...], tuple[tuple[Cell, ...], ...], pd.DataFrame]:
-    dvs = list(AGENT_LABELS)
-    both = pd.concat([mine.assign(team="group"), refs.assign(team="reference")],
-                     ignore_index=True)
-    summary = (both.groupby(["team", "group", "block", "block_label"], sort=False)[dvs]
-               .agg(["count", "mean", lambda s: s.std(ddof=ddof)]))
-    summary.columns = [f"{dv}_{stat if stat != '<lambda_0>' else 'sd'}"
-                       for dv, stat in summary.columns]
-    summary = summary.reset_index()
-    order = {g: i for i, g in enumerate(inp.groups)}
-    summary = summary.assign(_o=summary["group"].map(order).fillna(len(order))).sort_values(
-        ["_o", "group", "block"], kind="stable").drop(columns="_o").reset_index(drop=True)
-    header: list[object] = ["Group", "Block", Markup("<i>n</i>")]
-    header += [Markup("{} <i>M</i> ± <i>SD</i>").format(AGENT_LABELS[dv]) for dv in dvs]
-    rows = []
-    for _, r in summary.iterrows():
-        label = r["group"] if r["team"] == "group" else f"{r['group']} (reference)"
-        cells: list[Cell] = [text(label), text(r["block_label"]),
-                             integer(r[f"{dvs[0]}_count"])]
-        for dv in dvs:
-            cells.append(text(fmt_mean_sd(r[f"{dv}_mean"], r[f"{dv}_sd"], 2)
-                              if r["team"] == "group" else fmt_num(r[f"{dv}_mean"], 2)))
-        rows.append(tuple(cells))
-    return tuple(header), tuple(rows), summary
 
 
 def _last_block_sentence(inp: StudyInputs, mine: pd.DataFrame) -> Markup:
@@ -125,7 +99,8 @@ def agents(run: ReportRun, opts: AgentsOptions, title: str) -> Section:
         "(band), with the reference team; dotted: a uniformly random agent",
         "Agent action repeat, entropy and share of steps at a wall per block and group", draw,
         size=(9.6, 3.2))
-    header, rows, summary = _table(inp, mine, refs, opts.ddof)
+    header, rows, summary = curve_table(inp, dvs, opts.ddof, data=mine, reference=refs,
+                                        label=AGENT_LABELS.__getitem__)
     table = TableView("table-agents", f"What the agents did in the {games} games, per block",
                       header, rows, csv="tables/agents.csv", note=sd_note(opts.ddof))
     para = Markup(

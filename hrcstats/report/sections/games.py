@@ -3,7 +3,7 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 
 import pandas as pd
 from markupsafe import Markup
@@ -22,7 +22,8 @@ from hrcstats.report.options import (
 )
 from hrcstats.report.views import Cell, Section, TableView, integer, num, text
 
-__all__ = ["distance", "dv_label", "heatmaps", "interaction_time", "learning_curves"]
+__all__ = ["curve_table", "distance", "dv_label", "heatmaps", "interaction_time",
+           "learning_curves"]
 
 _DV_LABELS = {
     "wins": "Wins (of 10 games)",
@@ -91,12 +92,18 @@ def interaction_time(run: ReportRun, opts: InteractionTimeOptions, title: str) -
                                "interaction_time_participants": per_all})
 
 
-def _curve_table(inp: StudyInputs, dvs: Sequence[str], ddof: int
-                 ) -> tuple[tuple[object, ...], tuple[tuple[Cell, ...], ...], pd.DataFrame]:
+def curve_table(inp: StudyInputs, dvs: Sequence[str], ddof: int, *,
+                data: pd.DataFrame | None = None, reference: pd.DataFrame | None = None,
+                label: Callable[[str], str] = dv_label,
+                ) -> tuple[tuple[object, ...], tuple[tuple[Cell, ...], ...], pd.DataFrame]:
     """Header, rows and raw table of the per-block mean ± SD of ``dvs`` per group, with the
-    reference teams' values."""
-    both = pd.concat([inp.blocks.assign(team="group"),
-                      inp.ref_blocks.assign(team="reference")], ignore_index=True)
+    reference teams' values. ``data`` and ``reference`` (default: the test blocks of the
+    participants and of the reference teams) have one row per team and block with columns
+    ``group, block, block_label`` and ``dvs``; ``label`` names a measure in the header."""
+    data = inp.blocks if data is None else data
+    reference = inp.ref_blocks if reference is None else reference
+    both = pd.concat([data.assign(team="group"), reference.assign(team="reference")],
+                     ignore_index=True)
     summary = (both.groupby(["team", "group", "block", "block_label"], sort=False)[list(dvs)]
                .agg(["count", "mean", lambda s: s.std(ddof=ddof)]))
     summary.columns = [f"{dv}_{stat if stat != '<lambda_0>' else 'sd'}"
@@ -106,11 +113,11 @@ def _curve_table(inp: StudyInputs, dvs: Sequence[str], ddof: int
     summary = summary.assign(_o=summary["group"].map(order).fillna(len(order))).sort_values(
         ["_o", "group", "block"], kind="stable").drop(columns="_o").reset_index(drop=True)
     header: list[object] = ["Group", "Block", Markup("<i>n</i>")]
-    header += [Markup("{} <i>M</i> ± <i>SD</i>").format(dv_label(dv)) for dv in dvs]
+    header += [Markup("{} <i>M</i> ± <i>SD</i>").format(label(dv)) for dv in dvs]
     rows = []
     for _, r in summary.iterrows():
-        label = r["group"] if r["team"] == "group" else f"{r['group']} (reference)"
-        cells = [text(label), text(r["block_label"]), integer(r[f"{dvs[0]}_count"])]
+        team = r["group"] if r["team"] == "group" else f"{r['group']} (reference)"
+        cells = [text(team), text(r["block_label"]), integer(r[f"{dvs[0]}_count"])]
         for dv in dvs:
             cells.append(text(fmt_mean_sd(r[f"{dv}_mean"], r[f"{dv}_sd"]) if r["team"] == "group"
                               else fmt_num(r[f"{dv}_mean"])))
@@ -151,7 +158,7 @@ def learning_curves(run: ReportRun, opts: LearningCurvesOptions, title: str) -> 
                 "one panel per group; dashed: reference team (cf. thesis Figure 6.13)",
                 f"Per-participant curves of {dv_label(dv)}", draw_ind,
                 size=(3.3 * len(inp.groups) + 0.6, 3.4)))
-    header, rows, summary = _curve_table(inp, ["wins", "mean_score"], opts.ddof)
+    header, rows, summary = curve_table(inp, ["wins", "mean_score"], opts.ddof)
     table = TableView("table-learning-curves", "Wins and mean score per test block", header, rows,
                       csv="tables/learning_curves.csv", note=sd_note(opts.ddof))
     blocks = pd.concat([inp.blocks, inp.ref_blocks], ignore_index=True)
@@ -179,7 +186,7 @@ def distance(run: ReportRun, opts: DistanceOptions, title: str) -> Section:
     fig = run.figures.make("distance", "Normalised travelled distance per test block, group "
                            "mean ± SD (band), with the reference team; cf. thesis Figure 6.7",
                            "Normalised distance per block and group", draw)
-    header, rows, summary = _curve_table(inp, [dv], opts.ddof)
+    header, rows, summary = curve_table(inp, [dv], opts.ddof)
     table = TableView("table-distance", "Normalised travelled distance per test block",
                       header, rows, csv="tables/distance.csv", note=sd_note(opts.ddof))
     para = Markup("Normalised distance of a game = {}; a block's value is the mean of its "
