@@ -305,6 +305,70 @@ def init(
     typer.echo(loaded.summary())
     typer.echo(f"wrote {path}; it validates (hrcstats validate {out} checks it again)")
 
+MAX_POWER_DRAWS = 100_000
+"""Most designs per n ``hrcstats power`` draws (each runs the robust ANOVA, about 10 ms)."""
+
+
+def _numbers(text: str, option: str, kind: type[int] | type[float]) -> list:
+    try:
+        return [kind(v) for v in text.split(",") if v.strip()]
+    except ValueError:
+        shown = repr(text) if len(text) <= 80 else repr(text[:80] + "...")
+        what = "whole numbers" if kind is int else "numbers"
+        raise HrcStatsError(f"{option} must be {what} separated by commas, got {shown}") from None
+
+
+@app.command()
+def power(
+    studies: Annotated[list[Path], typer.Argument(
+        help="Study folders, or folders holding study folders (a sweep's), with one design.",
+        show_default=False)],
+    out: Annotated[Path, typer.Option("--out", "-o", help="Folder to write power.csv, "
+                                      "effects.csv, effect_sizes.csv, pool_tests.csv and the "
+                                      "figure into (new, empty, or an earlier analysis).")],
+    n: Annotated[str, typer.Option("--n", help="Participants per group of the designs, e.g. "
+                                   "4,8,12,16.")],
+    groups: Annotated[str | None, typer.Option(
+        help="The two groups to compare, e.g. NoTL,TL (default: the studies' two).")] = None,
+    draws: Annotated[int, typer.Option(help=f"Designs drawn per n (at most "
+                                       f"{MAX_POWER_DRAWS:,}).")] = 1000,
+    alpha: Annotated[str, typer.Option(help="Significance levels, e.g. 0.05,0.01 (all from "
+                                       "the same designs).")] = "0.05",
+    seed: Annotated[int, typer.Option(help="Seed of the draws; the same seed gives the same "
+                                      "files.")] = 0,
+) -> None:
+    """Power of the report's tests (last-block Mann-Whitney U, robust mixed ANOVA) for designs
+    of n participants per group, by drawing designs from the participants of finished studies:
+    a pilot study, or simulated ones. See hrcstats.power for the method and its assumptions.
+
+    Example: hrcstats power pilot/ --n 8,12,16 --out power/
+    """
+    from hrcstats.power import check_power_folder, pool_from_studies, power_analysis, write_power
+
+    with _user_errors():
+        ns = _numbers(n, "--n", int)
+        alphas = _numbers(alpha, "--alpha", float)
+        if draws > MAX_POWER_DRAWS:
+            raise HrcStatsError(f"--draws {draws:,} is above {MAX_POWER_DRAWS:,}; each design "
+                                "runs the robust ANOVA (about 10 ms)")
+        chosen = None
+        if groups is not None:
+            chosen = [g.strip() for g in groups.split(",") if g.strip()]
+        check_power_folder(out, studies)  # before any work
+        pool = pool_from_studies(studies, groups=chosen)
+        typer.echo(f"pool: {pool.sizes[0]} {pool.groups[0]} and {pool.sizes[1]} "
+                   f"{pool.groups[1]} participants, test blocks 1 to {pool.last_block}")
+        result = power_analysis(pool, n_per_group=ns, draws=draws, alphas=alphas, seed=seed)
+        written = write_power(result, out, inputs=studies)
+    for note in result.notes:
+        typer.echo(f"note: {note}")
+    first = result.power[result.power["alpha"] == alphas[0]]
+    for _, part in first.groupby("test", sort=False):
+        typer.echo(f"power of {part['label'].iloc[0]} at alpha {alphas[0]:g}: " + ", ".join(
+            f"n={r.n_per_group} {r.power:.2f} [{r.ci_low:.2f}, {r.ci_high:.2f}]"
+            for r in part.itertuples()))
+    typer.echo(f"wrote {', '.join(p.name for p in written)} to {out}")
+
 
 @app.command()
 def version() -> None:

@@ -70,7 +70,7 @@ Assumptions, and what the check cannot show
   p; it says nothing about other measures (distances, questionnaires) or about why a value
   falls outside.
 
-Like :mod:`simstudy.power`, this module reads study folders only with hrcstats' public API
+Like :mod:`hrcstats.power`, this module reads study folders only with hrcstats' public API
 (:func:`hrcstats.load_study`, :mod:`hrcstats.measures`, :mod:`hrcstats.stats`,
 :mod:`hrcstats.outputs`, :mod:`hrcstats.plots`): the check is an analysis consumer of study
 folders, simulated or real, and must compute the report's numbers.
@@ -106,10 +106,11 @@ from hrcstats import HrcStatsError, load_study
 from hrcstats.measures import WALL_MARGIN_M, agent_behaviour, block_measures
 from hrcstats.outputs import replace_output, write_csv
 from hrcstats.plots import group_colors
+from hrcstats.power import MW_DV, study_folders
 from hrcstats.stats import mann_whitney
 from simstudy import __version__
 from simstudy.errors import SimStudyError
-from simstudy.sweep import MW_DV, groups_phrase, study_folders
+from simstudy.sweep import groups_phrase
 
 __all__ = [
     "WRITER",
@@ -307,7 +308,10 @@ def simulated_folders(paths: Sequence[str | os.PathLike[str]]) -> list[Path]:
     SimStudyError
         A path holds no study, or a study folder is given twice.
     """
-    return study_folders(paths, use="the check")
+    try:
+        return study_folders(paths, use="the check")
+    except HrcStatsError as e:
+        raise SimStudyError(str(e)) from None
 
 
 # --------------------------------------------------------------------------------------------

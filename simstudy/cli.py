@@ -10,6 +10,7 @@ from typing import Annotated, Any, Literal
 
 import typer
 
+from hrcstats import HrcStatsError
 from simstudy import __version__
 from simstudy.errors import SimStudyError
 
@@ -80,8 +81,9 @@ def _guarded(fn: Callable[..., None], *args: Any) -> None:
         typer.echo(f"error: simstudy needs {e.name}, which is not installed; install the "
                    "simulation extra: pip install 'hrcstats[sim]'", err=True)
         raise typer.Exit(code=1) from None
-    except SimStudyError as e:
-        typer.echo(f"error: {e}", err=True)
+    except (SimStudyError, HrcStatsError) as e:
+        typer.echo(f"error: {' '.join(str(e).split()) if isinstance(e, HrcStatsError) else e}",
+                   err=True)
         raise typer.Exit(code=1) from None
 
 
@@ -382,14 +384,12 @@ def _power(out: Path, n: str, preset: str | None, per_group: int | None, seeds: 
            allow_large: bool = False) -> None:
     import time
 
+    from hrcstats.power import check_power_settings, pool_from_studies, power_analysis
     from simstudy.power import (
         POOL,
-        check_power_folder,
-        check_power_settings,
+        check_simulated_power_folder,
         own_power_folder,
-        pool_from_studies,
-        power_analysis,
-        write_power,
+        write_simulated_power,
     )
     from simstudy.sweep import SweepGrid, groups_phrase, parse_ints
 
@@ -409,7 +409,7 @@ def _power(out: Path, n: str, preset: str | None, per_group: int | None, seeds: 
              allow_large)
     check_power_settings(ns, draws, alphas)
     inputs = list(pool_from or ())
-    check_power_folder(out, inputs)  # before any work
+    check_simulated_power_folder(out, inputs)  # before any work
     start = time.perf_counter()
     if preset is not None:
         from simstudy.protocol import PRESETS
@@ -445,7 +445,7 @@ def _power(out: Path, n: str, preset: str | None, per_group: int | None, seeds: 
                f"participants, test blocks 1 to {pool.last_block}")
     t0 = time.perf_counter()
     result = power_analysis(pool, n_per_group=ns, draws=draws, alphas=alphas, seed=seed)
-    written = write_power(result, out, inputs=inputs)
+    written = write_simulated_power(result, out, inputs=inputs)
     typer.echo(f"{draws} designs per n for n = {', '.join(map(str, ns))} in "
                f"{time.perf_counter() - t0:.1f} s")
     for note in result.notes:

@@ -131,8 +131,6 @@ if TYPE_CHECKING:
     from simstudy.config import StudyConfig
 
 __all__ = [
-    "ANOVA_DV",
-    "MW_DV",
     "Backend",
     "StudyTask",
     "SweepGrid",
@@ -144,9 +142,7 @@ __all__ = [
     "parse_ints",
     "run_sweep",
     "scheduler_address",
-    "study_blocks",
     "study_fingerprint",
-    "summarise_study",
     "summary_path",
     "write_atomic",
 ]
@@ -154,24 +150,7 @@ __all__ = [
 Backend = Literal["kinematic", "mujoco"]
 """Physics of a simulated study (see :class:`simstudy.protocol.StudyConfig`)."""
 
-MW_DV = "mean_score"
-"""The Mann-Whitney test compares the participants' mean score of the last test block, as the
-report's "Group differences in the first and last test block"."""
-
-ANOVA_DV = "mean_normalized_distance"
-"""The robust mixed ANOVA analyses the block mean of the normalised travelled distance, as the
-report's "Robust mixed ANOVA on normalised distance"."""
-
-TR = 0.2
-"""Trimming proportion of the robust mixed ANOVA (the report's default, WRS2's)."""
-
 _BASE_COLUMNS = ("study", "preset", "backend", "participants", "seed", "status", "group", "n")
-_TEST_COLUMNS = (
-    "last_block", "mw_u_group", "mw_u", "mw_p", "mw_rank_biserial", "mw_method",
-    "anova_group_f", "anova_group_df1", "anova_group_df2", "anova_group_p",
-    "anova_interaction_f", "anova_interaction_df1", "anova_interaction_df2",
-    "anova_interaction_p", "note",
-)
 
 
 # --------------------------------------------------------------------------------------------
@@ -371,67 +350,6 @@ class SweepGrid:
 # One study's rows of the results table
 
 
-def study_folders(paths: Sequence[str | os.PathLike[str]], *, use: str) -> list[Path]:
-    """The study folders of ``paths``: study folders themselves, or folders holding study
-    folders (a sweep's folder, its ``studies/`` folder), whose studies are taken in name order.
-    ``use`` names what they are for in the errors ("the check", "the pool").
-
-    Raises
-    ------
-    SimStudyError
-        A path holds no study, none is given, or a study folder is given twice.
-    """
-    folders: list[Path] = []
-    for p in map(Path, paths):
-        if (p / "study.toml").is_file():
-            folders.append(p)
-            continue
-        inner = p / "studies" if (p / "studies").is_dir() else p
-        found = sorted(s.parent for s in inner.glob("*/study.toml"))
-        if not found:
-            raise SimStudyError(f"{p} is neither a study folder (with study.toml) nor a folder "
-                                "of study folders (such as a simstudy sweep's folder)")
-        folders.extend(found)
-    if not folders:
-        raise SimStudyError(f"give at least one study folder for {use}")
-    seen: dict[Path, Path] = {}
-    for f in folders:
-        key = f.resolve()
-        if key in seen:
-            raise SimStudyError(f"the study {f} is given twice (also as {seen[key]}); each "
-                                f"study may enter {use} once")
-        seen[key] = f
-    return folders
-
-
-def study_blocks(path: str | os.PathLike[str]) -> tuple[pd.DataFrame, tuple[str, ...], int]:
-    """The test blocks of a finished study, as the report derives them.
-
-    Returns
-    -------
-    tuple
-        The per-participant block table of the test games (:func:`hrcstats.measures.
-        block_measures`), the study's groups in their design order, and the last test block
-        that every participant completed.
-
-    Raises
-    ------
-    hrcstats.HrcStatsError
-        The folder cannot be read, or it has no test games.
-    """
-    from hrcstats import load_study  # the analysis only where a folder is read: a restart
-    from hrcstats.measures import block_measures  # that reads the kept rows needs none
-
-    study = load_study(path)
-    test = study.games[study.games["phase"] == "test"]
-    if test.empty:
-        raise HrcStatsError(f"{path} has no test games")
-    blocks = block_measures(test)
-    last = int(blocks.groupby("participant", observed=True)["block"].max().min())
-    groups = tuple(study.groups) or tuple(sorted(blocks["group"].astype(str).unique()))
-    return blocks, groups, last
-
-
 def groups_phrase(groups: Sequence[str]) -> str:
     """``"one group (NoTL)"``, ``"3 groups (NoTL, LfD, PPR)"``: for messages."""
     count = "one group" if len(groups) == 1 else f"{len(groups)} groups"
@@ -441,85 +359,6 @@ def groups_phrase(groups: Sequence[str]) -> str:
 def _one_line(e: BaseException) -> str:
     text = " ".join(str(e).split())
     return text or type(e).__name__
-
-
-def summarise_study(path: str | os.PathLike[str]) -> pd.DataFrame:
-    """The results-table rows of one finished study: one row per group.
-
-    Parameters
-    ----------
-    path
-        A study folder.
-
-    Returns
-    -------
-    pandas.DataFrame
-        Columns ``group, n`` (participants of the group), ``median_score_block_<b>`` for every
-        test block b (median over the group's participants of their block mean score),
-        ``last_block`` (the last test block every participant completed); on the row of every
-        group but the first (the reference), the last-block Mann-Whitney test of the block mean
-        score of the reference against this group (``mw_u_group``: the reference, whose U
-        ``mw_u`` is, ``mw_p``, ``mw_rank_biserial``: positive when the reference scores
-        higher, ``mw_method``); the robust mixed ANOVA (WRS2 ``bwtrim``, 20 % trimming) of the
-        block mean normalised distance over blocks 1 to ``last_block``, all groups together,
-        on every row (``anova_group_f, _df1, _df2, _p`` and the same for
-        ``anova_interaction``); and ``note``: why a test could not be computed, empty
-        otherwise.
-
-    Raises
-    ------
-    hrcstats.HrcStatsError
-        The study cannot be read.
-
-    Notes
-    -----
-    The tests are called as :mod:`hrcstats.report` calls them: Mann-Whitney two-sided with the
-    two groups in the design's order (U is the first group's; scipy's choice of the exact or
-    the asymptotic p), ``robust_mixed_anova(dv, between="group", within="block",
-    subject="participant", tr=0.2)``. A study with one group has nothing to compare.
-    """
-    from hrcstats.stats import mann_whitney, robust_mixed_anova
-
-    blocks, groups, last = study_blocks(path)
-    notes: list[str] = []
-    anova: dict[str, Any] = {c: np.nan for c in _TEST_COLUMNS if c.startswith("anova_")}
-    if len(groups) >= 2:
-        d = blocks.loc[blocks["block"] <= last, ["participant", "group", "block", ANOVA_DV]]
-        try:
-            t = robust_mixed_anova(d, dv=ANOVA_DV, between="group", within="block",
-                                   subject="participant", tr=TR).table
-            for key, effect in (("group", t.iloc[0]), ("interaction", t.iloc[2])):
-                for col, src in (("f", "statistic"), ("df1", "df1"), ("df2", "df2"),
-                                 ("p", "p_value")):
-                    anova[f"anova_{key}_{col}"] = float(effect[src])
-        except HrcStatsError as e:
-            notes.append(f"robust mixed ANOVA not computed: {_one_line(e)}")
-    else:
-        notes.append(f"no test computed: the study has {groups_phrase(groups)}; the tests "
-                     "compare groups")
-    last_rows = blocks.loc[blocks["block"] == last, ["participant", "group", MW_DV]]
-    medians = blocks.groupby(["group", "block"], observed=True)[MW_DV].median()
-    n = blocks.groupby("group", observed=True)["participant"].nunique()
-    rows = []
-    for i, g in enumerate(groups):
-        row: dict[str, Any] = {"group": g, "n": int(n.get(g, 0))}
-        for b in sorted(blocks["block"].unique()):
-            row[f"median_score_block_{int(b)}"] = float(medians.get((g, b), np.nan))
-        mw: dict[str, Any] = {"mw_u_group": "", "mw_u": np.nan, "mw_p": np.nan,
-                              "mw_rank_biserial": np.nan, "mw_method": ""}
-        own = list(notes)
-        if i > 0:
-            pair = (groups[0], g)
-            try:
-                r = mann_whitney(last_rows[last_rows["group"].isin(pair)], dv=MW_DV,
-                                 between="group", order=pair).iloc[0]
-                mw.update(mw_u_group=str(r["u_group"]), mw_u=float(r["statistic"]),
-                          mw_p=float(r["p_value"]), mw_rank_biserial=float(r["effect_size"]),
-                          mw_method=str(r["method"]))
-            except HrcStatsError as e:
-                own.insert(0, f"Mann-Whitney test not computed: {_one_line(e)}")
-        rows.append({**row, "last_block": last, **mw, **anova, "note": "; ".join(own)})
-    return pd.DataFrame(rows)
 
 
 # --------------------------------------------------------------------------------------------
@@ -633,6 +472,8 @@ def _analysis_code() -> str:
 
 def _summarise_task(task: StudyTask, folder: Path) -> pd.DataFrame:
     """The rows of a task's finished study (its identity checked), kept beside the folder."""
+    from hrcstats.power import summarise_study
+
     check_study_identity(folder, task)
     rows = summarise_study(folder)
     record = {**_versions(), "identity": _identity(task, task.config()),
@@ -839,7 +680,7 @@ class SweepResult:
     results
         The results table (what ``results.csv`` holds): one row per study and group with the
         columns ``study, preset, backend, participants, seed, status`` (``ok`` or ``failed``),
-        then those of :func:`summarise_study`.
+        then those of :func:`hrcstats.power.summarise_study`.
     tasks
         One row per study: ``study, status`` (``simulated``, ``resumed``, ``skipped``: already
         finished, or ``failed``), ``error`` (the one-line error of a failed study),
@@ -910,7 +751,9 @@ def _table(tasks: Sequence[StudyTask], configs: Sequence[StudyConfig],
     table = pd.concat(frames, ignore_index=True).rename(columns={"_status": "status"})
     n_blocks = max(c.protocol.batches + 1 for c in configs)
     medians = [f"median_score_block_{b}" for b in range(1, n_blocks + 1)]
-    columns = [*_BASE_COLUMNS, *medians, *_TEST_COLUMNS]
+    from hrcstats.power import SUMMARY_TEST_COLUMNS
+
+    columns = [*_BASE_COLUMNS, *medians, *SUMMARY_TEST_COLUMNS]
     for c in columns:
         if c not in table:
             table[c] = np.nan

@@ -29,9 +29,10 @@ pytest.importorskip("torch")
 dask = pytest.importorskip("dask")
 distributed = pytest.importorskip("distributed")
 
+from hrcstats.power import summarise_study  # noqa: E402
 from simstudy.errors import SimStudyError  # noqa: E402
 from simstudy.protocol import PRESETS, checkpoint_folder, preset, run_study  # noqa: E402
-from simstudy.sweep import StudyTask, SweepGrid, parse_ints, run_sweep, summarise_study  # noqa: E402
+from simstudy.sweep import StudyTask, SweepGrid, parse_ints, run_sweep  # noqa: E402
 
 GRID = SweepGrid(presets=("smoke",), seeds=(0, 1, 2, 3))
 """The suite's sweep: four smoke studies (kinematic physics, the preset's participants)."""
@@ -410,14 +411,14 @@ def _copy(uninterrupted: Path, out: Path) -> Path:
 @pytest.mark.slow
 def test_a_restarted_finished_sweep_reads_the_kept_rows_without_a_cluster(
         tmp_path, monkeypatch, uninterrupted):
-    import simstudy.sweep
+    import hrcstats.power
 
     out = _copy(uninterrupted, tmp_path / "sweep")
 
     def no(*args, **kwargs):
         raise AssertionError("a finished study was loaded again, or a cluster started")
 
-    monkeypatch.setattr(simstudy.sweep, "summarise_study", no)
+    monkeypatch.setattr(hrcstats.power, "summarise_study", no)
     monkeypatch.setattr(distributed, "LocalCluster", no)
     result = run_sweep(GRID, out, workers=1)
     assert list(result.tasks["status"]) == ["skipped"] * len(GRID.tasks())

@@ -1,4 +1,4 @@
-"""simstudy.power: the pool, the draws, Clopper-Pearson intervals, files and figures.
+"""hrcstats.power: the pool, the draws, Clopper-Pearson intervals, files, figures, the command.
 
 Reference values: ``scipy.stats.binomtest(k, n).proportion_ci(method="exact")`` for the
 Clopper-Pearson intervals; the designs are redrawn here with the documented scheme
@@ -6,8 +6,9 @@ Clopper-Pearson intervals; the designs are redrawn here with the documented sche
 first) and their last-block Mann-Whitney p-values recomputed with ``scipy.stats.mannwhitneyu``
 under hrcstats' documented choice of method (exact without ties when a group has at most 8
 values, else the normal approximation with continuity correction). The pool comes from real
-simulated smoke studies; two groups are made by relabelling whole studies (one study per
-condition), which keeps the test independent of the smoke preset's conditions.
+example studies (:func:`hrcstats.datasets.make_example_study`, seeds 0 and 1, 8 + 8
+participants each); two groups are made by relabelling whole studies (one study per
+condition).
 """
 
 from __future__ import annotations
@@ -17,10 +18,10 @@ import pandas as pd
 import pytest
 from scipy.stats import binomtest, mannwhitneyu
 
-pytest.importorskip("torch")
-
-from simstudy.errors import SimStudyError
-from simstudy.power import (
+from hrcstats.cli import app
+from hrcstats.datasets import make_example_study
+from hrcstats.errors import DesignError, HrcStatsError, StudyError
+from hrcstats.power import (
     TESTS,
     Pool,
     clopper_pearson,
@@ -28,10 +29,10 @@ from simstudy.power import (
     plot_power_curve,
     pool_from_studies,
     power_analysis,
+    study_blocks,
+    summarise_study,
     write_power,
 )
-from simstudy.protocol import PRESETS, preset, run_study
-from simstudy.sweep import study_blocks
 
 
 @pytest.mark.parametrize(("k", "n", "confidence"), [(0, 20, 0.95), (20, 20, 0.95),
@@ -45,17 +46,17 @@ def test_clopper_pearson_matches_scipy_binomtest(k, n, confidence):
 
 def test_clopper_pearson_rejects_impossible_counts():
     for k, n, c in ((3, 2, 0.95), (-1, 2, 0.95), (0, 0, 0.95), (1, 2, 1.0)):
-        with pytest.raises(SimStudyError):
+        with pytest.raises(DesignError):
             clopper_pearson(k, n, c)
 
 
 # ---------------------------------------------------------------------------- the pool
 @pytest.fixture(scope="module")
 def studies(tmp_path_factory):
-    """Two simulated smoke studies of 12 participants each (kinematic physics)."""
+    """Two example studies of 16 participants each (8 NoTL, 8 TL; no surveys)."""
     root = tmp_path_factory.mktemp("pool")
-    cfg = preset("smoke", participants=12, backend="kinematic")
-    return [run_study(cfg, root / f"s{seed}", seed=seed) for seed in (0, 1)]
+    return [make_example_study(root / f"s{seed}", seed=seed, surveys=False, reference=False)
+            for seed in (0, 1)]
 
 
 @pytest.fixture(scope="module")
@@ -75,7 +76,7 @@ def pool(blocks) -> Pool:
 
 
 def test_pool_holds_each_participants_measures(pool, blocks):
-    assert pool.sizes == (12, 12) and pool.groups == ("A", "B")
+    assert pool.sizes == (16, 16) and pool.groups == ("A", "B")
     last = int(blocks["block"].max())
     assert pool.last_block == last
     frame = pool.to_frame()
@@ -88,38 +89,32 @@ def test_pool_holds_each_participants_measures(pool, blocks):
 
 
 def test_pool_errors_say_what_to_fix(blocks):
-    with pytest.raises(SimStudyError, match="compares two groups"):
+    with pytest.raises(DesignError, match="compares two groups"):
         Pool.from_blocks(blocks, groups=("A",))
-    with pytest.raises(SimStudyError, match="no participants of group 'C'"):
+    with pytest.raises(DesignError, match="no participants of group 'C'"):
         Pool.from_blocks(blocks, groups=("A", "C"))
     twice = blocks.copy()
     twice.loc[twice.index[0], "group"] = "B"
-    with pytest.raises(SimStudyError, match="more than one group"):
+    with pytest.raises(DesignError, match="more than one group"):
         Pool.from_blocks(twice, groups=("A", "B"))
-    with pytest.raises(SimStudyError, match="lacks the columns"):
+    with pytest.raises(DesignError, match="lacks the columns"):
         Pool.from_blocks(blocks.drop(columns="mean_score"), groups=("A", "B"))
 
 
 def test_pool_from_study_folders(studies, tmp_path):
-    groups = PRESETS["smoke"].groups
-    if len(groups) < 2:
-        pytest.skip("the smoke preset has one condition")
-    pool = pool_from_studies(studies, groups=groups[:2])
-    per_study = 12 // len(groups) + (12 % len(groups) > 0)
-    assert pool.sizes == (2 * per_study, 2 * per_study)
-    assert pool.participants[0][0] == "s0/S01"
-    if len(groups) > 2:
-        with pytest.raises(SimStudyError, match="choose them with --groups"):
-            pool_from_studies(studies)
-    with pytest.raises(SimStudyError, match="given twice"):
-        pool_from_studies([studies[0], studies[0]], groups=groups[:2])
-    with pytest.raises(SimStudyError, match="neither a study folder"):
+    pool = pool_from_studies(studies)
+    assert pool.groups == ("NoTL", "TL") and pool.sizes == (16, 16)
+    assert pool.participants[0][0] == "s0/P01" and pool.participants[1][-1] == "s1/P16"
+    assert pool_from_studies(studies, groups=("TL", "NoTL")).groups == ("TL", "NoTL")
+    with pytest.raises(StudyError, match="given twice"):
+        pool_from_studies([studies[0], studies[0]])
+    with pytest.raises(StudyError, match="neither a study folder"):
         pool_from_studies([tmp_path])
     import shutil
 
     shutil.copytree(studies[0], tmp_path / "copy" / studies[0].name)
-    with pytest.raises(SimStudyError, match="both named 's0'"):
-        pool_from_studies([studies[0], tmp_path / "copy" / studies[0].name], groups=groups[:2])
+    with pytest.raises(StudyError, match="both named 's0'"):
+        pool_from_studies([studies[0], tmp_path / "copy" / studies[0].name])
 
 
 # ---------------------------------------------------------------------------- the draws
@@ -139,8 +134,8 @@ def test_mann_whitney_power_from_redrawn_designs(result, pool):
         rng = np.random.default_rng([3, n])
         ps, rbc = [], []
         for _ in range(60):
-            x = pool.last_score[0][rng.integers(12, size=n)]
-            y = pool.last_score[1][rng.integers(12, size=n)]
+            x = pool.last_score[0][rng.integers(16, size=n)]
+            y = pool.last_score[1][rng.integers(16, size=n)]
             ps.append(_mw_p(x, y))
             rbc.append(2 * mannwhitneyu(x, y).statistic / (n * n) - 1)
         e = result.effects[result.effects["n_per_group"] == n]
@@ -160,8 +155,7 @@ def test_mann_whitney_power_from_redrawn_designs(result, pool):
 def test_designs_where_bwtrim_cannot_be_computed_count_as_not_significant(result):
     e = result.effects[result.effects["n_per_group"] == 2]
     failed = int((~e["anova_computed"]).sum())
-    # two participants per group and three blocks: the trimmed covariance matrix is often
-    # singular (for instance when a group's two draws are the same participant)
+    # two participants per group and six blocks: the trimmed covariance matrix is singular
     assert failed > 0
     for test, p in (("bwtrim_group", "anova_group_p"),
                     ("bwtrim_interaction", "anova_interaction_p")):
@@ -223,7 +217,7 @@ def test_bad_settings_are_one_line_errors(pool):
                          ({"n_per_group": (4,), "draws": 0}, "draws"),
                          ({"n_per_group": (4,), "alphas": (1.5,)}, "alphas"),
                          ({"n_per_group": (4,), "confidence": 1.0}, "confidence")):
-        with pytest.raises(SimStudyError, match=what):
+        with pytest.raises(DesignError, match=what):
             power_analysis(pool, **kwargs)
 
 
@@ -236,5 +230,77 @@ def test_figures_are_axes_level(result):
     assert list(left.get_xticks()) == [2, 4, 8]
     assert plot_effect_sizes(result.effects, pool_value=0.1, ax=right) is right
     assert [t.get_text() for t in right.get_xticklabels()] == ["2", "4", "8"]
-    with pytest.raises(SimStudyError, match="not a column"):
+    with pytest.raises(DesignError, match="not a column"):
         plot_effect_sizes(result.effects, effect="nope", ax=right)
+
+
+# ---------------------------------------------------------------------------- one study's summary
+def test_summary_of_a_study_runs_the_reports_tests(studies):
+    from hrcstats.stats import robust_mixed_anova
+
+    rows = summarise_study(studies[0])
+    blocks, groups, last = study_blocks(studies[0])
+    assert groups == ("NoTL", "TL") and last == 6
+    assert list(rows["group"]) == ["NoTL", "TL"] and list(rows["n"]) == [8, 8]
+    final = blocks[blocks["block"] == last]
+    x, y = (final.loc[final["group"] == g, "mean_score"].to_numpy() for g in groups)
+    ref = mannwhitneyu(x, y, method="exact" if len(np.unique(np.r_[x, y])) == 16 else
+                       "asymptotic")
+    tl = rows.iloc[1]
+    assert tl["mw_u_group"] == "NoTL" and tl["mw_u"] == ref.statistic
+    assert tl["mw_p"] == pytest.approx(ref.pvalue, rel=1e-12)
+    assert np.isnan(rows.iloc[0]["mw_p"])  # the reference group's row holds no pair
+    anova = robust_mixed_anova(blocks, dv="mean_normalized_distance", between="group",
+                               within="block", subject="participant", tr=0.2).table
+    assert (rows["anova_group_f"] == anova.iloc[0]["statistic"]).all()
+    assert (rows["anova_interaction_p"] == anova.iloc[2]["p_value"]).all()
+    medians = blocks.groupby(["group", "block"])["mean_score"].median()
+    assert tl["median_score_block_3"] == medians[("TL", 3)]
+    assert rows["note"].eq("").all()
+
+
+# ---------------------------------------------------------------------------- hrcstats power
+def test_power_command_on_study_folders_a_lab_already_has(studies, tmp_path):
+    from typer.testing import CliRunner
+
+    runner = CliRunner()
+    out = tmp_path / "power"
+    args = ["power", str(studies[0]), str(studies[1]), "--n", "4,6", "--draws", "40",
+            "--alpha", "0.05,0.1", "--seed", "5", "--out", str(out)]
+    first = runner.invoke(app, args)
+    assert first.exit_code == 0, first.output
+    assert "pool: 16 NoTL and 16 TL participants, test blocks 1 to 6" in first.output
+    expected = power_analysis(pool_from_studies(studies), n_per_group=(4, 6), draws=40,
+                              alphas=(0.05, 0.1), seed=5)
+    written = pd.read_csv(out / "power.csv")
+    np.testing.assert_array_equal(written["significant"], expected.power["significant"])
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert runner.invoke(app, args).exit_code == 0  # its own folder: replaced, same bytes
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert json_writer(out) == "hrcstats power"
+
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "notes.txt").write_text("mine")
+    refused = runner.invoke(app, [*args[:-1], str(foreign)])
+    assert refused.exit_code == 1 and "notes.txt" in refused.output
+    assert (foreign / "notes.txt").read_text() == "mine"
+    listing = sorted(p.name for p in studies[1].iterdir())
+    onto = runner.invoke(app, [*args[:-1], str(studies[1])])  # an input is never an output
+    assert onto.exit_code == 1 and sorted(p.name for p in studies[1].iterdir()) == listing
+    for bad, what in ((["--n", "4,x"], "--n must be whole numbers"),
+                      (["--n", "1"], ">= 2"), (["--groups", "NoTL,XX", "--n", "4"], "'XX'"),
+                      (["--n", "4", "--draws", "1000000"], "above 100,000")):
+        r = runner.invoke(app, ["power", str(studies[0]), *bad, "--out", str(tmp_path / "x")])
+        assert r.exit_code == 1 and what in r.output and "Traceback" not in r.output, r.output
+        assert not (tmp_path / "x").exists()
+
+
+def json_writer(folder) -> str:
+    import json
+
+    return json.loads((folder / ".hrcstats-output.json").read_text())["writer"]
+
+
+def test_hrcstats_errors_are_the_root_of_the_power_errors():
+    assert issubclass(DesignError, HrcStatsError) and issubclass(StudyError, HrcStatsError)
