@@ -20,6 +20,7 @@ Examples
 
 from __future__ import annotations
 
+import inspect
 from collections.abc import Mapping, Sequence
 from typing import Any, Literal
 
@@ -39,7 +40,7 @@ __all__ = [
     "learning_curve",
     "occupancy_heatmap",
     "participant_curves",
-    "profile_bars",
+    "profile_points",
 ]
 
 PALETTE: tuple[str, ...] = ("#0072B2", "#D55E00", "#009E73", "#CC79A7", "#E69F00", "#56B4E9")
@@ -81,12 +82,72 @@ def _spread(values: pd.core.groupby.SeriesGroupBy, err: ErrorKind) -> pd.Series:
     raise DesignError(f"err={err!r} is not one of 'sd', 'se', 'none'")
 
 
-def _block_ticks(ax: Axes, data: pd.DataFrame, x: str, labels: str | None) -> None:
+def _block_ticks(ax: Axes, data: pd.DataFrame, x: str, labels: str | None,
+                 right: float = 0.5) -> None:
+    """Block ticks with their labels, and half a block of room on the left (so that the first
+    label, "Baseline", stays clear of the y tick labels) and ``right`` blocks on the right."""
     if labels is not None and labels in data.columns:
         ticks = data[[x, labels]].drop_duplicates(x).sort_values(x)
-        ax.set_xticks(ticks[x].to_numpy(), ticks[labels].astype(str).tolist())
+        ax.set_xticks(ticks[x].to_numpy(dtype=float), ticks[labels].astype(str).tolist())
     else:
-        ax.set_xticks(np.sort(data[x].unique()))
+        ax.set_xticks(np.sort(data[x].unique()).astype(float))
+    values = data[x].to_numpy(dtype=float)
+    if len(values):
+        ax.set_xlim(values.min() - 0.5, values.max() + right)
+
+
+def _spread_labels(y: np.ndarray, gap: float) -> np.ndarray:
+    """Label heights near ``y`` that are at least ``gap`` apart and keep the order of ``y``:
+    labels closer than ``gap`` form a stack centred on the mean of their points, and stacks
+    that then come closer than ``gap`` merge, until none do."""
+    order = np.argsort(y, kind="stable")
+    ys = y[order].astype(float)
+    stacks = [[k] for k in range(len(ys))]  # indices into ys, in order
+
+    def placed(stack: list[int]) -> np.ndarray:
+        return ys[stack].mean() + (np.arange(len(stack)) - (len(stack) - 1) / 2) * gap
+
+    merged = True
+    while merged:
+        merged = False
+        for s in range(len(stacks) - 1):
+            if placed(stacks[s + 1])[0] - placed(stacks[s])[-1] < gap - 1e-9:
+                stacks[s:s + 2] = [stacks[s] + stacks[s + 1]]
+                merged = True
+                break
+    out = np.empty(len(ys))
+    for stack in stacks:
+        out[order[stack]] = placed(stack)
+    return out
+
+
+_END_LABEL_PT = 7.0
+"""Size of the participant ids at the ends of the lines."""
+
+
+def _annotate_ends(ax: Axes, ends: list[tuple[str, float, float, str]], values: np.ndarray
+                   ) -> None:
+    """Write each id at the end of its line, the ids moved apart vertically so that none
+    overlaps another (a thin line joins an id that had to move to its point). The y scale is
+    fixed first (a caller drawing several panels on one scale fixes it before)."""
+    if ax.get_autoscaley_on():  # the caller has not fixed the scale: fix it now
+        finite = values[np.isfinite(values)]
+        lo, hi = (float(finite.min()), float(finite.max())) if len(finite) else (0.0, 1.0)
+        pad = 0.06 * ((hi - lo) or 1.0)
+        ax.set_ylim(lo - pad, hi + pad)
+    y0, y1 = ax.get_ylim()
+    # the axes' height in points as laid out now; the layout engine shrinks it a little, so
+    # the gap asks for 1.4 label heights
+    fig = ax.get_figure(root=True)
+    height_pt = ax.get_position().height * fig.get_figheight() * 72 if fig else 200.0
+    gap = 1.4 * _END_LABEL_PT * abs(y1 - y0) / max(height_pt * 0.85, 1.0)
+    placed = _spread_labels(np.array([e[2] for e in ends]), gap)
+    for (pid, x_end, y_end, c), y_label in zip(ends, placed, strict=True):
+        moved = abs(y_label - y_end) > gap / 4
+        ax.annotate(pid, (x_end, y_end), xytext=(x_end + 0.12, y_label), textcoords="data",
+                    fontsize=_END_LABEL_PT, va="center", color=c, annotation_clip=False,
+                    arrowprops={"arrowstyle": "-", "color": c, "linewidth": 0.5,
+                                "shrinkA": 0, "shrinkB": 0} if moved else None)
 
 
 def learning_curve(
@@ -209,20 +270,26 @@ def participant_curves(
     _require(data, [dv, x, participant], "participant_curves")
     ax = plt.gca() if ax is None else ax
     ids = _order(data, participant, ())
+    ends: list[tuple[str, float, float, str]] = []
     for i, pid in enumerate(ids):
         part = data[data[participant].astype(str) == pid].sort_values(x)
         line_color = color or PALETTE[i % len(PALETTE)]
         ax.plot(part[x].to_numpy(), part[dv].to_numpy(), marker=".", color=line_color,
                 alpha=0.8, label=pid, **kwargs)
         if annotate and len(part):
-            ax.annotate(pid, (part[x].iloc[-1], part[dv].iloc[-1]), xytext=(3, 0),
-                        textcoords="offset points", fontsize=7, va="center", color=line_color)
+            ends.append((pid, float(part[x].iloc[-1]), float(part[dv].iloc[-1]), line_color))
     if reference is not None and len(reference):
         for team, part in reference.groupby(participant, sort=True):
             part = part.sort_values(x)
             ax.plot(part[x].to_numpy(), part[dv].to_numpy(), linestyle="--", linewidth=2,
                     color=REFERENCE_COLOR, label=f"{team} (reference)")
-    _block_ticks(ax, pd.concat([data, reference]) if reference is not None else data, x, labels)
+    if ends:
+        values = data[dv].to_numpy(dtype=float)
+        if reference is not None and len(reference):
+            values = np.concatenate([values, reference[dv].to_numpy(dtype=float)])
+        _annotate_ends(ax, ends, values)
+    _block_ticks(ax, pd.concat([data, reference]) if reference is not None else data, x, labels,
+                 right=0.9 if annotate else 0.5)
     ax.set_xlabel("Test block")
     ax.set_ylabel(dv)
     ax.grid(True, alpha=0.3)
@@ -239,7 +306,8 @@ def group_points(
     ax: Axes | None = None,
     **kwargs: Any,
 ) -> Axes:
-    """Each participant's value as a point per group, with the group mean ± SD as a bar.
+    """Each participant's value as a point over a box per group (median, quartiles, whiskers to
+    the furthest value within 1.5 IQR), all groups in one panel.
 
     Points are spread horizontally by a fixed, deterministic offset (no random jitter).
 
@@ -269,22 +337,50 @@ def group_points(
     groups = _order(data, between, order)
     colors = dict(colors) if colors else group_colors(groups)
     for i, g in enumerate(groups):
-        values = np.sort(data.loc[data[between].astype(str) == g, dv].to_numpy(dtype=float))
-        offsets = np.linspace(-0.12, 0.12, len(values)) if len(values) > 1 else np.zeros(1)
-        ax.scatter(i + offsets[: len(values)], values, color=colors.get(g, PALETTE[0]),
-                   zorder=3, **kwargs)
-        if len(values):
-            mean = values.mean()
-            sd = values.std(ddof=1) if len(values) > 1 else 0.0
-            ax.errorbar(i + 0.3, mean, yerr=sd, fmt="D", color="#333333", capsize=4, zorder=2)
+        values = data.loc[data[between].astype(str) == g, dv].to_numpy(dtype=float)
+        _box_and_points(ax, values[np.isfinite(values)], i, 0.5,
+                        colors.get(g, PALETTE[i % len(PALETTE)]), **kwargs)
     ax.set_xticks(range(len(groups)), groups)
-    ax.set_xlim(-0.5, len(groups) - 0.4)
+    ax.set_xlim(-0.6, len(groups) - 0.4)
     ax.set_ylabel(dv)
     ax.grid(True, axis="y", alpha=0.3)
     return ax
 
 
-def profile_bars(
+def _box_and_points(ax: Axes, values: np.ndarray, position: float, width: float, color: str,
+                    *, horizontal: bool = False, **kwargs: Any) -> None:
+    """A box of ``values`` at ``position`` (median, quartiles, whiskers to the furthest value
+    within 1.5 IQR; no outlier marks, since every value is drawn) and the values as points over
+    it, spread over the box's width in the order of their values (deterministic)."""
+    if not len(values):
+        return
+    grey = "#333333"
+    ax.boxplot(values, positions=[position], widths=width * 0.8, showfliers=False,
+               patch_artist=True, manage_ticks=False, zorder=2,
+               boxprops={"facecolor": "none", "edgecolor": grey, "linewidth": 0.8},
+               medianprops={"color": grey, "linewidth": 1.2},
+               whiskerprops={"color": grey, "linewidth": 0.8},
+               capprops={"color": grey, "linewidth": 0.8},
+               **_BOX_ORIENTATION[horizontal])
+    order = np.argsort(values, kind="stable")
+    offsets = np.zeros(len(values))
+    if len(values) > 1:
+        offsets[order] = np.linspace(-width * 0.3, width * 0.3, len(values))
+    options = {"s": 14, "alpha": 0.85, "linewidths": 0, **kwargs}
+    across = position + offsets
+    ax.scatter(*((values, across) if horizontal else (across, values)), color=color, zorder=3,
+               **options)
+
+
+_BOX_ORIENTATION: dict[bool, dict[str, Any]] = (
+    {False: {"orientation": "vertical"}, True: {"orientation": "horizontal"}}
+    if "orientation" in inspect.signature(Axes.boxplot).parameters  # matplotlib >= 3.10
+    else {False: {"vert": True}, True: {"vert": False}})
+"""How :meth:`matplotlib.axes.Axes.boxplot` is told its orientation (``vert`` is deprecated
+since matplotlib 3.10)."""
+
+
+def profile_points(
     data: pd.DataFrame,
     *,
     dv: str = "score",
@@ -293,10 +389,14 @@ def profile_bars(
     order: Sequence[str] = (),
     hue_order: Sequence[str] = (),
     colors: Mapping[str, str] | None = None,
+    horizontal: bool | None = None,
     ax: Axes | None = None,
     **kwargs: Any,
 ) -> Axes:
-    """Grouped bars: mean ± SD of ``dv`` per ``category`` for each group (Figures 6.1-6.4, 6.10).
+    """Every participant's ``dv`` per ``category`` (the subscales), the groups side by side in
+    each cluster: points over a box (median, quartiles, whiskers to 1.5 IQR) per group, as
+    Weissgerber et al. (2015) ask of small samples in place of bars of means (the thesis's
+    Figures 6.1-6.4, 6.10 drew bars).
 
     Parameters
     ----------
@@ -305,41 +405,55 @@ def profile_bars(
     dv
         The column to plot.
     category
-        One bar cluster per level (the subscales).
+        One cluster per level (the subscales).
     hue
-        One bar per group within a cluster.
+        One box per group within a cluster.
     order, hue_order
         Display orders (default: order of appearance for categories, sorted for groups).
     colors
         Colour per group.
+    horizontal
+        Categories down the y axis, top to bottom, with their labels written horizontally
+        (default: when there are more than 5, whose labels would not fit side by side).
     ax
         Axes to draw on.
     **kwargs
-        Passed to :meth:`matplotlib.axes.Axes.bar`.
+        Passed to :meth:`matplotlib.axes.Axes.scatter` for the points.
 
     Returns
     -------
     matplotlib.axes.Axes
     """
-    _require(data, [dv, category, hue], "profile_bars")
+    from matplotlib.lines import Line2D
+
+    _require(data, [dv, category, hue], "profile_points")
     ax = plt.gca() if ax is None else ax
     cats = list(order) if order else list(dict.fromkeys(data[category].astype(str)))
     groups = _order(data, hue, hue_order)
     colors = dict(colors) if colors else group_colors(groups)
     width = 0.8 / max(1, len(groups))
+    cat_values = data[category].astype(str)
+    group_values = data[hue].astype(str)
+    horizontal = len(cats) > 5 if horizontal is None else horizontal
     for j, g in enumerate(groups):
-        part = data[data[hue].astype(str) == g].groupby(category)[dv]
-        mean = part.mean().reindex(cats)
-        sd = part.std(ddof=1).reindex(cats)
-        pos = np.arange(len(cats)) - 0.4 + width * (j + 0.5)
-        ax.bar(pos, mean.to_numpy(), width=width, yerr=sd.fillna(0).to_numpy(), capsize=3,
-               color=colors.get(g, PALETTE[0]), label=g, **kwargs)
-    rotate = len(cats) > 7
-    ax.set_xticks(range(len(cats)), cats, rotation=30 if rotate else 0,
-                  ha="right" if rotate else "center")
-    ax.set_ylabel(dv)
-    ax.grid(True, axis="y", alpha=0.3)
-    ax.legend(frameon=False)
+        color = colors.get(g, PALETTE[j % len(PALETTE)])
+        for k, c in enumerate(cats):
+            values = data.loc[(group_values == g) & (cat_values == c), dv].to_numpy(dtype=float)
+            _box_and_points(ax, values[np.isfinite(values)], k - 0.4 + width * (j + 0.5), width,
+                            color, horizontal=horizontal, **kwargs)
+    if horizontal:
+        ax.set_yticks(range(len(cats)), cats)
+        ax.set_ylim(len(cats) - 0.4, -0.6)  # the first category on top
+        ax.set_xlabel(dv)
+        ax.grid(True, axis="x", alpha=0.3)
+    else:
+        ax.set_xticks(range(len(cats)), cats)
+        ax.set_xlim(-0.6, len(cats) - 0.4)
+        ax.set_ylabel(dv)
+        ax.grid(True, axis="y", alpha=0.3)
+    if len(groups) > 1:
+        ax.legend(handles=[Line2D([], [], marker="o", linestyle="none", color=colors.get(g),
+                                  label=g) for g in groups], frameon=False)
     return ax
 
 

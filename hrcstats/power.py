@@ -77,7 +77,8 @@ from scipy import stats
 from hrcstats.errors import DesignError, HrcStatsError, StudyError
 from hrcstats.measures import block_measures
 from hrcstats.outputs import check_output_folder, replace_output, write_csv
-from hrcstats.report.figures import PNG_DPI, STYLE
+from hrcstats.plots import PALETTE
+from hrcstats.report.figures import PAGE_WIDTH_IN, PNG_DPI, STYLE
 from hrcstats.stats import mann_whitney, robust_mixed_anova
 from hrcstats.study import load_study
 
@@ -696,7 +697,7 @@ def plot_power_curve(power: pd.DataFrame, *, target: float | None = 0.8,
             if d.empty:
                 continue
             err = np.vstack([d["power"] - d["ci_low"], d["ci_high"] - d["power"]])
-            ax.errorbar(d["n_per_group"], d["power"], yerr=err, color=f"C{i}",
+            ax.errorbar(d["n_per_group"], d["power"], yerr=err, color=PALETTE[i % len(PALETTE)],
                         linestyle=styles[j % len(styles)], marker="o", markersize=3, capsize=2,
                         label=f"{TESTS[test][0]}, \u03b1 = {a:g}", **kwargs)
     if target is not None:
@@ -705,7 +706,7 @@ def plot_power_curve(power: pd.DataFrame, *, target: float | None = 0.8,
     ax.set_ylim(0, 1.02)
     ax.set_xlabel("participants per group")
     ax.set_ylabel("power")
-    ax.legend(fontsize="small", frameon=False)
+    ax.legend(fontsize=7, frameon=False)
     return ax
 
 
@@ -738,7 +739,7 @@ def plot_effect_sizes(effects: pd.DataFrame, *, effect: str = "mw_rank_biserial"
     ax.boxplot(data, positions=range(len(ns)), whis=(2.5, 97.5), showfliers=False, **kwargs)
     ax.set_xticks(range(len(ns)), [str(n) for n in ns])
     if pool_value is not None and np.isfinite(pool_value):
-        ax.axhline(pool_value, color="C3", linewidth=0.8, linestyle="--", label="whole pool")
+        ax.axhline(pool_value, color=PALETTE[1], linewidth=0.8, linestyle="--", label="whole pool")
         ax.legend(fontsize="small", frameon=False)
     ax.set_xlabel("participants per group")
     ax.set_ylabel(effect.removeprefix("mw_").replace("_", " "))
@@ -749,16 +750,15 @@ def _figure(result: PowerResult) -> tuple[bytes, bytes]:
     """The power curve beside the effect sizes, as SVG and PNG, in the report's figure style
     (:data:`hrcstats.report.figures.STYLE`: text stays text, fixed SVG ids)."""
     with matplotlib.rc_context(STYLE):
-        fig = Figure(figsize=(10, 4), layout="constrained")
+        fig = Figure(figsize=(PAGE_WIDTH_IN, 3.6), layout="constrained")
         left, right = fig.subplots(1, 2, width_ratios=(3, 2))
         plot_power_curve(result.power, ax=left)
-        left.set_title(f"{result.groups[0]} vs {result.groups[1]}: power "
-                       f"({result.draws} designs per n, {result.confidence:.0%} "
-                       "Clopper-Pearson intervals)", fontsize=9)
+        left.set_title(f"{result.groups[0]} vs {result.groups[1]}: power, {result.draws} designs "
+                       f"per n ({result.confidence:.0%} Clopper-Pearson)")
         plot_effect_sizes(result.effects, pool_value=float(
             result.pool_tests.at[0, "mw_rank_biserial"]), ax=right)
-        right.set_title(f"last-block rank-biserial correlation ({result.groups[0]} vs "
-                        f"{result.groups[1]})", fontsize=9)
+        right.set_title(f"last-block rank-biserial r ({result.groups[0]} vs "
+                        f"{result.groups[1]})")
         svg, png = io.BytesIO(), io.BytesIO()
         fig.savefig(svg, format="svg", metadata={"Date": None, "Creator": None})
         fig.set_layout_engine("none")

@@ -28,7 +28,22 @@ from matplotlib.typing import RcKeyType
 
 from hrcstats.report.views import FigureView, Section
 
-__all__ = ["FIGURE_FORMATS", "PNG_DPI", "STYLE", "FigureMaker", "available_cpus"]
+__all__ = ["COLUMN_WIDTH_IN", "FIGURE_FORMATS", "ONE_AND_HALF_WIDTH_IN", "PAGE_HEIGHT_IN",
+           "PAGE_WIDTH_IN", "PNG_DPI", "STYLE", "FigureMaker", "available_cpus"]
+
+COLUMN_WIDTH_IN = 3.5
+"""One journal column (85-90 mm in the Elsevier, Springer Nature and IEEE author guides)."""
+
+ONE_AND_HALF_WIDTH_IN = 5.5
+"""One and a half columns (Elsevier's 140 mm): the single-panel figures."""
+
+PAGE_WIDTH_IN = 7.2
+"""Two columns (175-183 mm): the widest a figure may be, so that its 7-9 pt text keeps its size
+in print."""
+
+PAGE_HEIGHT_IN = 9.0
+"""The tallest a figure may be: a journal page's text height (about 240 mm) less room for the
+caption."""
 
 STYLE: dict[RcKeyType, Any] = {
     "svg.hashsalt": "hrcstats",
@@ -36,17 +51,22 @@ STYLE: dict[RcKeyType, Any] = {
     "pdf.fonttype": 42,
     "font.family": "DejaVu Sans",
     "font.size": 9,
-    "axes.titlesize": 10,
+    "axes.titlesize": 9,
+    "axes.labelsize": 9,
+    "xtick.labelsize": 8,
+    "ytick.labelsize": 8,
+    "legend.fontsize": 8,
     "axes.spines.top": False,
     "axes.spines.right": False,
     "figure.dpi": 100,
     "text.parse_math": False,
 }
-"""The matplotlib settings of every report figure. Text stays text, which a journal's editor
-or Inkscape can edit: SVG ``<text>`` elements in DejaVu Sans, TrueType fonts embedded in the PDF
-(``pdf.fonttype`` 42; never Type 3); a fixed hash salt keeps the SVG bytes the same on every
-run. Text is never parsed as mathtext: the figures
-show ids, group names and titles of the study, and a ``$`` in one of them (``$x^$``) would
+"""The matplotlib settings of every report figure. Text is 8-9 pt at the figure's size (no
+figure is wider than :data:`PAGE_WIDTH_IN`, so none is shrunk in print). Text stays text,
+which a journal's editor or Inkscape can edit: SVG ``<text>`` elements in DejaVu Sans,
+TrueType fonts embedded in the PDF (``pdf.fonttype`` 42; never Type 3); a fixed hash salt
+keeps the SVG bytes the same on every run. Text is never parsed as mathtext: the figures show
+ids, group names and titles of the study, and a ``$`` in one of them (``$x^$``) would
 otherwise stop the whole report."""
 
 PNG_DPI = 300
@@ -138,7 +158,7 @@ class FigureMaker:
         """Draw every figure as PDF too."""
 
     def make(self, name: str, caption: Any, alt: str, draw: Callable[[Figure], None],
-             size: tuple[float, float] = (6.4, 3.6),
+             size: tuple[float, float] = (ONE_AND_HALF_WIDTH_IN, 3.4),
              layout: Literal["constrained"] | None = "constrained") -> FigureView:
         """Register one figure; its images are drawn by :meth:`render`.
 
@@ -151,7 +171,8 @@ class FigureMaker:
         draw
             Draws the figure's content on the figure it is given.
         size
-            Width and height in inches.
+            Width and height in inches; at most :data:`PAGE_WIDTH_IN` x
+            :data:`PAGE_HEIGHT_IN`.
         layout
             ``"constrained"``, or None when ``draw`` places the Axes itself.
 
@@ -163,6 +184,10 @@ class FigureMaker:
         """
         if name in self._jobs:
             raise AssertionError(f"figure name {name!r} used twice")  # internal invariant
+        if size[0] > PAGE_WIDTH_IN + 1e-9 or size[1] > PAGE_HEIGHT_IN + 1e-9:
+            raise AssertionError(f"figure {name!r} is {size[0]:.2f} x {size[1]:.2f} in, more "
+                                 f"than a page's {PAGE_WIDTH_IN} x {PAGE_HEIGHT_IN} in"
+                                 )  # internal invariant
         self._jobs[name] = _Job(name, draw, size, layout, self.pdf)
         return FigureView(id=f"figure-{name}", caption=caption, alt=alt, svg=b"", png=b"",
                           name=name)

@@ -113,9 +113,9 @@ class PersonalityOptions(_Questionnaire):
     """IPIP-50 subscales to show (default: every scored one)."""
     pvq21_subscales: tuple[str, ...] = ()
     """PVQ-21 scores to show (default: every scored one)."""
-    per_group_figures: bool = True
-    """One profile figure per group (the thesis's Figures 6.1-6.4); false: one per
-    instrument with the groups side by side."""
+    per_group_figures: bool = False
+    """One profile figure per group (the layout of the thesis's Figures 6.1-6.4); false (the
+    default): one per instrument with the groups side by side, every participant shown."""
 
 
 @dataclass(frozen=True, slots=True)

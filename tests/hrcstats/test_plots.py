@@ -65,12 +65,39 @@ def test_group_points_is_deterministic_and_marks_the_mean(blocks):
     assert [t.get_text() for t in ax.get_xticklabels()] == ["NoTL", "TL"]
 
 
-def test_profile_bars_heights_are_means():
-    data = pd.DataFrame({"group": ["A", "A", "B", "B"], "subscale": ["x", "x", "x", "x"],
-                         "score": [1.0, 3.0, 4.0, 4.0]})
-    ax = plots.profile_bars(data, hue_order=["A", "B"])
-    heights = [p.get_height() for p in ax.patches]
-    assert heights == [2.0, 4.0]
+def test_profile_points_show_every_participant_over_a_box_per_group():
+    data = pd.DataFrame({"group": ["A"] * 3 + ["B"] * 4, "subscale": ["x"] * 7,
+                         "score": [1.0, 3.0, 2.0, 4.0, 4.0, 7.0, 5.0]})
+    ax = plots.profile_points(data, hue_order=["A", "B"])
+    points = [c.get_offsets() for c in ax.collections]
+    assert [len(p) for p in points] == [3, 4]  # every participant, no bars
+    np.testing.assert_array_equal(np.sort(points[1][:, 1]), [4.0, 4.0, 5.0, 7.0])
+    medians = [line.get_ydata()[0] for line in ax.lines
+               if len(line.get_xdata()) == 2 and line.get_color() == "#333333"
+               and line.get_linewidth() == 1.2]
+    assert medians == [np.median([1.0, 3.0, 2.0]), np.median([4.0, 4.0, 7.0, 5.0])]
+    assert not ax.patches or all(p.get_facecolor()[3] == 0 for p in ax.patches)  # hollow boxes
+    assert [t.get_text() for t in ax.get_legend().get_texts()] == ["A", "B"]
+
+
+def test_profile_points_lay_many_subscales_down_the_side():
+    data = pd.DataFrame({"group": "A", "subscale": [f"s{k}" for k in range(8)],
+                         "score": np.arange(8.0)})
+    ax = plots.profile_points(data)
+    assert [t.get_text() for t in ax.get_yticklabels()] == [f"s{k}" for k in range(8)]
+    assert ax.get_ylim()[0] > ax.get_ylim()[1]  # the first subscale on top
+    points = np.vstack([c.get_offsets() for c in ax.collections])  # one per subscale
+    np.testing.assert_array_equal(points[:, 0], np.arange(8.0))  # the scores along x
+    np.testing.assert_allclose(points[:, 1], np.arange(8.0))  # each on its subscale's row
+
+
+def test_end_labels_are_spread_at_least_a_gap_apart_in_order():
+    y = np.array([5.0, 0.0, 0.5, 0.6, 9.0])
+    placed = plots._spread_labels(y, 1.0)
+    order = np.argsort(y, kind="stable")
+    assert (np.diff(placed[order]) >= 1.0 - 1e-12).all()
+    assert placed[0] == 5.0 and placed[4] == 9.0  # alone: not moved
+    assert placed[[1, 2, 3]].mean() == pytest.approx(y[[1, 2, 3]].mean())  # a stack, centred
 
 
 def test_occupancy_heatmap_places_cells_in_metres():

@@ -271,8 +271,11 @@ def test_questionnaire_sections_with_scores(full_report):
     notes = notes_of(html)
     for sid in ("personality", "attitudes", "collaboration", "judgement_of_control"):
         assert sid not in notes, sid
-    assert (out / "figures" / "personality_ipip50_tl.svg").exists()  # one profile per group
-    assert (out / "figures" / "personality_ipip50_notl.svg").exists()
+    # one figure per instrument, both groups side by side, every participant a point
+    assert (out / "figures" / "personality_ipip50.svg").exists()
+    assert not (out / "figures" / "personality_ipip50_tl.svg").exists()
+    svg = (out / "figures" / "personality_ipip50.svg").read_text()
+    assert "<text" in svg and "Extraversion" in svg
     assert (out / "figures" / "judgement_of_control.png").exists()
     summary = pd.read_csv(out / "tables" / "attitudes_gaais.csv")
     scores = study.scores

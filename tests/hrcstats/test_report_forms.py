@@ -1,7 +1,7 @@
 """The report's questionnaire sections from a real-format export (issue 11): a study whose
 ``[[surveys]]`` entry is the original study's Questionnaire 1 as its Google Form exports it
-(``form = "thesis-q1"``, no column map) fills Table 6.1, one Big Five and one PVQ-21 profile
-per group (Figures 6.1-6.4) and Table 6.2, and says who failed the attention check and who is
+(``form = "thesis-q1"``, no column map) fills Table 6.1, one Big Five and one PVQ-21 figure
+with both groups (the thesis's Figures 6.1-6.4 drew one per group) and Table 6.2, and says who failed the attention check and who is
 missing on either side (as the thesis's KXP, answering twice, and AXG, not at all).
 
 Expected values are computed by hand from the answers with the published keys of
@@ -102,15 +102,15 @@ def test_table_6_2_has_the_authors_subscales_and_the_labelled_thesis_score(built
     assert "not endorsed by the instrument&#39;s authors" in section
 
 
-def test_one_profile_per_group_for_big_five_and_values(built):
+def test_one_figure_with_both_groups_for_big_five_and_values(built):
     index, _, _ = built
     figures = index.parent / "figures"
-    for name in ("personality_ipip50_notl", "personality_ipip50_tl", "personality_pvq21_notl",
-                 "personality_pvq21_tl"):
+    for name in ("personality_ipip50", "personality_pvq21"):
         assert (figures / f"{name}.svg").is_file(), name
+    assert not (figures / "personality_ipip50_notl.svg").exists()
     html = index.read_text(encoding="utf-8")
-    assert "Big Five (IPIP-50) profile of group NoTL (n = 3)" in html
-    assert "Basic human values (PVQ-21) profile of group TL (n = 4)" in html
+    assert ("Big Five (IPIP-50): every participant&#39;s subscale scores per group" in html
+            or "Big Five (IPIP-50): every participant's subscale scores per group" in html)
 
 
 def test_attention_check_failures_and_missing_participants_are_reported(built):

@@ -12,6 +12,7 @@ from matplotlib.figure import Figure
 
 from hrcstats import plots
 from hrcstats.measures import agent_behaviour
+from hrcstats.report.figures import PAGE_WIDTH_IN
 from hrcstats.report.formatting import fmt_num, sd_note
 from hrcstats.report.inputs import ReportRun, StudyInputs
 from hrcstats.report.options import AgentsOptions
@@ -98,7 +99,7 @@ def agents(run: ReportRun, opts: AgentsOptions, title: str) -> Section:
         "agents", f"What the agents did in the {games} games per block, group mean ± SD "
         "(band), with the reference team; dotted: a uniformly random agent",
         "Agent action repeat, entropy and share of steps at a wall per block and group", draw,
-        size=(9.6, 3.2))
+        size=(PAGE_WIDTH_IN, 2.9))
     header, rows, summary = curve_table(inp, dvs, opts.ddof, data=mine, reference=refs,
                                         label=AGENT_LABELS.__getitem__)
     table = TableView("table-agents", f"What the agents did in the {games} games, per block",

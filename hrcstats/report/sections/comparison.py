@@ -10,6 +10,7 @@ from matplotlib.figure import Figure
 
 from hrcstats import plots
 from hrcstats.measures import group_summary
+from hrcstats.report.figures import PAGE_WIDTH_IN
 from hrcstats.report.formatting import apa_p, apa_stat, fmt_mean_sd, fmt_num, fmt_r
 from hrcstats.report.inputs import ReportRun, StudyInputs
 from hrcstats.report.options import ComparisonOptions
@@ -45,7 +46,7 @@ def _curves(run: ReportRun, studies: list[StudyInputs], names: list[str]) -> lis
         figures.append(run.figures.make(
             f"comparison_{dv}", f"{dv_label(dv)} per test block in the two studies, group mean "
             "± SD, with their reference teams", f"{dv_label(dv)} in both studies", draw,
-            size=(9.0, 3.4)))
+            size=(PAGE_WIDTH_IN, 3.2)))
     return figures
 
 

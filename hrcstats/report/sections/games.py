@@ -3,15 +3,18 @@
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Callable, Sequence
 
 import pandas as pd
 from markupsafe import Markup
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from hrcstats import plots
 from hrcstats.errors import DesignError
 from hrcstats.measures import group_summary, occupancy
+from hrcstats.report.figures import COLUMN_WIDTH_IN, PAGE_HEIGHT_IN, PAGE_WIDTH_IN
 from hrcstats.report.formatting import fmt_mean_sd, fmt_num, fmt_range, sd_note
 from hrcstats.report.inputs import ReportRun, StudyInputs
 from hrcstats.report.options import (
@@ -83,8 +86,9 @@ def interaction_time(run: ReportRun, opts: InteractionTimeOptions, title: str) -
         ax.set_ylabel("Interaction time (min)")
 
     fig = run.figures.make("interaction_time", "Total test interaction time per participant; "
-                           "diamonds: group mean ± SD",
-                           "Interaction time per participant and group", draw, size=(4.8, 3.2))
+                           "boxes: median and quartiles, whiskers to 1.5 IQR",
+                           "Interaction time per participant and group", draw,
+                           size=(COLUMN_WIDTH_IN, 3.0))
     return Section("interaction_time", title or "Interaction time",
                    paragraphs=(Markup("Mean ± SD: ") + summary + Markup("."),),
                    figures=(fig,), tables=(table,),
@@ -147,6 +151,11 @@ def learning_curves(run: ReportRun, opts: LearningCurvesOptions, title: str) -> 
         for dv in opts.individual_dvs:
             def draw_ind(fig: Figure, dv: str = dv) -> None:
                 axes = fig.subplots(1, len(inp.groups), sharey=True, squeeze=False)[0]
+                values = pd.concat([inp.blocks[dv], inp.ref_blocks[dv]]).dropna()
+                if len(values):  # one scale for all panels, before the ids are spread on it
+                    lo, hi = float(values.min()), float(values.max())
+                    pad = 0.06 * ((hi - lo) or 1.0)
+                    axes[0].set_ylim(lo - pad, hi + pad)
                 for ax, g in zip(axes, inp.groups, strict=True):
                     plots.participant_curves(inp.blocks[inp.blocks["group"] == g], dv=dv,
                                              reference=inp.ref_blocks.rename(
@@ -157,7 +166,7 @@ def learning_curves(run: ReportRun, opts: LearningCurvesOptions, title: str) -> 
                 f"participants_{dv}", f"{dv_label(dv)} per test block for each participant, "
                 "one panel per group; dashed: reference team (cf. thesis Figure 6.13)",
                 f"Per-participant curves of {dv_label(dv)}", draw_ind,
-                size=(3.3 * len(inp.groups) + 0.6, 3.4)))
+                size=(PAGE_WIDTH_IN, 3.4)))
     header, rows, summary = curve_table(inp, ["wins", "mean_score"], opts.ddof)
     table = TableView("table-learning-curves", "Wins and mean score per test block", header, rows,
                       csv="tables/learning_curves.csv", note=sd_note(opts.ddof))
@@ -276,32 +285,67 @@ def _goal_band(inp: StudyInputs, rows: list[tuple[str, pd.DataFrame]], blocks: l
     return band
 
 
+_HEATMAP_MARGINS_IN = {"left": 1.6, "right": 0.75, "top": 0.3, "bottom": 0.45,
+                       "across": 0.08, "down": 0.12}
+"""The heatmap figure's margins: the row labels on the left, the colour bars on the right, the
+block names on top, the x axis below, and the gaps between panels."""
+
+
+def _heatmap_panel(n_blocks: int, n_rows: int) -> float:
+    """The side of the square panels (the workspace is about as high as wide): as large as a
+    page allows in both directions."""
+    m = _HEATMAP_MARGINS_IN
+    return min((PAGE_WIDTH_IN - m["left"] - m["right"] - m["across"] * (n_blocks - 1))
+               / n_blocks,
+               (PAGE_HEIGHT_IN - m["top"] - m["bottom"] - m["down"] * (n_rows - 1)) / n_rows)
+
+
+def _heatmap_size(n_blocks: int, n_rows: int) -> tuple[float, float]:
+    m, panel = _HEATMAP_MARGINS_IN, _heatmap_panel(n_blocks, n_rows)
+    return (m["left"] + m["right"] + n_blocks * panel + m["across"] * (n_blocks - 1),
+            m["top"] + m["bottom"] + n_rows * panel + m["down"] * (n_rows - 1))
+
+
 def _draw_heatmaps(fig: Figure, inp: StudyInputs, grids: list[tuple[str, pd.DataFrame]],
                    blocks: list[int], goal: tuple[float, float]) -> None:
+    """One row per team (its label on the left, its colour bar on the right), one column per
+    block (its name on top)."""
+    m, panel = _HEATMAP_MARGINS_IN, _heatmap_panel(len(blocks), len(grids))
+    width, height = fig.get_figwidth(), fig.get_figheight()
     axes = fig.subplots(len(grids), len(blocks), squeeze=False, sharex=True, sharey=True)
-    fig.subplots_adjust(left=0.1, right=0.9, bottom=0.5 / fig.get_figheight(),
-                        top=1 - 0.45 / fig.get_figheight(), wspace=0.08, hspace=0.42)
+    fig.subplots_adjust(left=m["left"] / width, right=1 - m["right"] / width,
+                        bottom=m["bottom"] / height, top=1 - m["top"] / height,
+                        wspace=m["across"] / panel, hspace=m["down"] / panel)
     for r, (label, grid) in enumerate(grids):
         vmax = float(grid["fraction"].max()) if len(grid) else 1.0
         mesh = None
         for c, b in enumerate(blocks):
             ax = axes[r][c]
+            if r == 0:
+                name = inp.label(b)
+                ax.set_title(name if not name.isdigit() else f"block {name}", fontsize=8)
             g = grid[grid["block"] == b]
             if g.empty:
                 ax.set_axis_off()
-                ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center")
+                ax.text(0.5, 0.5, "no data", transform=ax.transAxes, ha="center", fontsize=7)
                 continue
             plots.occupancy_heatmap(g, vmax=vmax, goal=goal, ax=ax, cmap="magma")
             mesh = ax.images[-1]
-            name = inp.label(b)
-            ax.set_title(f"{label}\n{name if not name.isdigit() else 'block ' + name}",
-                         fontsize=8)
+            ax.xaxis.set_major_locator(MaxNLocator(3))
+            ax.yaxis.set_major_locator(MaxNLocator(3))
             ax.set_xlabel("x (m)" if r == len(grids) - 1 else "")
             ax.set_ylabel("y (m)" if c == 0 else "")
-            ax.tick_params(labelsize=6)
+            ax.tick_params(labelsize=7)
+        top = 1 - (m["top"] + r * (panel + m["down"])) / height
+        fig.text(0.06 / width, top - panel / 2 / height, textwrap.fill(label, 18), fontsize=8,
+                 ha="left", va="center")
         if mesh is not None:
-            fig.colorbar(mesh, ax=list(axes[r]), shrink=0.9, label="share of steps",
-                         pad=0.015, fraction=0.04)
+            cax = fig.add_axes((1 - (m["right"] - 0.08) / width, top - panel / height,
+                                0.1 / width, panel / height))
+            bar = fig.colorbar(mesh, cax=cax)
+            bar.set_label("share of steps", fontsize=7)
+            bar.ax.tick_params(labelsize=7)
+            bar.ax.yaxis.set_major_locator(MaxNLocator(3))
 
 
 def heatmaps(run: ReportRun, opts: HeatmapsOptions, title: str) -> Section:
@@ -333,7 +377,7 @@ def heatmaps(run: ReportRun, opts: HeatmapsOptions, title: str) -> Section:
             ", ".join(inp.label(b) for b in blocks)),
         "Occupancy heatmaps per team and block",
         lambda fig: _draw_heatmaps(fig, inp, grids, blocks, goal),
-        size=(2.4 * len(blocks) + 1.4, 2.3 * len(grids) + 0.6), layout=None)
+        size=_heatmap_size(len(blocks), len(grids)), layout=None)
     paragraphs = [Markup(
         "Participants shown: {}. Unless the report kind names them, the participant of a group "
         "is the one with the median mean score in the last test block.").format(

@@ -17,6 +17,7 @@ from markupsafe import Markup
 from matplotlib.figure import Figure
 
 from hrcstats import plots
+from hrcstats.report.figures import ONE_AND_HALF_WIDTH_IN, PAGE_HEIGHT_IN
 from hrcstats.report.formatting import MISSING, fmt_mean_sd, fmt_r, is_missing, sd_note
 from hrcstats.report.inputs import ReportRun, StudyInputs
 from hrcstats.report.options import (
@@ -182,23 +183,33 @@ def _profile_table(inp: StudyInputs, instrument: str, name: str, sid: str, capti
 def _profile_figures(run: ReportRun, instrument: str, name: str, sid: str,
                      scores: pd.DataFrame, names: dict[str, str], per_group: bool
                      ) -> list[FigureView]:
-    """Bar charts of the subscale means: one per group (the thesis's Figures 6.1-6.4) or one
-    with the groups side by side."""
+    """Every participant's subscale scores, points over a box per group: the groups side by side
+    in one panel, or one panel per group (as the thesis's Figures 6.1-6.4, which drew bars)."""
     inp = run.inputs
+
+    short = {k: textwrap.fill(v.split(":")[0].split(" (")[0], 14) for k, v in names.items()}
+    horizontal = len(short) > 5  # as profile_points decides: the labels down the side
 
     def draw(fig: Figure, scores: pd.DataFrame, groups: Sequence[str]) -> None:
         ax = fig.subplots()
-        short = {k: textwrap.fill(v.split(":")[0].split(" (")[0], 14) for k, v in names.items()}
-        plots.profile_bars(scores.assign(subscale=scores["subscale"].map(short)),
-                           order=list(short.values()), hue_order=groups, colors=inp.colors,
-                           ax=ax)
-        ax.set_ylabel("Score (mean \u00b1 SD)")
+        plots.profile_points(scores.assign(subscale=scores["subscale"].map(short)),
+                             order=list(short.values()), hue_order=groups, colors=inp.colors,
+                             horizontal=horizontal, ax=ax)
+        (ax.set_xlabel if horizontal else ax.set_ylabel)("Score")
         ax.set_title(name if len(groups) > 1 else f"{name}: {groups[0]}")
 
+    def size(groups: int) -> tuple[float, float]:
+        if horizontal:
+            return ONE_AND_HALF_WIDTH_IN, min(PAGE_HEIGHT_IN,
+                                              0.9 + 0.2 * len(short) * (groups + 1))
+        return ONE_AND_HALF_WIDTH_IN, 3.4
+
     if not per_group:
-        return [run.figures.make(f"{sid}_{instrument}", f"{name}: mean \u00b1 SD per group",
-                                 f"Bar chart of {name} subscale means per group",
-                                 lambda fig: draw(fig, scores, inp.groups))]
+        return [run.figures.make(f"{sid}_{instrument}", f"{name}: every participant's subscale "
+                                 "scores per group; boxes: median and quartiles, whiskers to "
+                                 "1.5 IQR", f"{name} subscale scores per participant and group",
+                                 lambda fig: draw(fig, scores, inp.groups),
+                                 size=size(len(inp.groups)))]
     figures = []
     for g in [g for g in inp.groups if g in set(scores["group"])]:
         part = scores[scores["group"] == g]
@@ -209,8 +220,9 @@ def _profile_figures(run: ReportRun, instrument: str, name: str, sid: str,
         figures.append(run.figures.make(
             f"{sid}_{instrument}_{_slug(g)}",
             f"{name} profile of group {g} (n = {part['participant'].nunique()}): "
-            "mean \u00b1 SD per subscale",
-            f"Bar chart of the {name} subscale means of group {g}", draw_group))
+            "every participant's subscale scores; boxes: median and quartiles, whiskers to "
+            "1.5 IQR", f"{name} subscale scores of the participants of group {g}", draw_group,
+            size=size(1)))
     return figures
 
 
