@@ -39,7 +39,8 @@ class MixedModelResult:
         (``"Intercept"``, ``"group[TL]"``, ``"block[2]"``, ``"group[TL]:block[2]"``, ...),
         ``estimate``, ``std_error``,
         ``statistic`` (Wald z = estimate / std_error), ``p_value`` (two-sided, normal),
-        ``ci_low`` / ``ci_high`` (95 % Wald interval) and ``n``.
+        ``ci_low`` / ``ci_high`` (the Wald interval at ``confidence``, lme4's
+        ``confint(fit, method = "Wald")``) and ``n``.
     variance
         :data:`~hrcstats.columns.VARIANCE_COLUMNS`: ``component`` (the subject column's name
         for the random intercept, ``"residual"``), ``variance`` and ``std``.
@@ -52,6 +53,13 @@ class MixedModelResult:
     singular
         True when the random-intercept variance is estimated at zero (lme4's "boundary
         (singular) fit"): the model then equals an ordinary regression.
+    r2_marginal, r2_conditional
+        Nakagawa's R^2 (``performance::r2_nakagawa``): the share of the variance explained by
+        the fixed effects, and by the fixed effects and the participants' intercepts together,
+        var_f / (var_f + tau^2 + sigma^2) and (var_f + tau^2) / (var_f + tau^2 + sigma^2), with
+        var_f the variance (divisor n - 1) of the fitted fixed part X b.
+    confidence
+        Confidence level of the coefficients' Wald intervals.
     """
 
     effects: pd.DataFrame
@@ -61,6 +69,9 @@ class MixedModelResult:
     reml: bool
     n_subjects: int
     singular: bool
+    r2_marginal: float
+    r2_conditional: float
+    confidence: float
 
     def to_frame(self) -> pd.DataFrame:
         """The tidy effects table."""
@@ -100,6 +111,7 @@ def linear_mixed_model(
     reml: bool = True,
     between_order: Sequence[Any] = (),
     within_order: Sequence[Any] = (),
+    confidence: float = 0.95,
 ) -> MixedModelResult:
     """Linear mixed model ``dv ~ between * within + (1 | subject)``.
 
@@ -120,12 +132,15 @@ def linear_mixed_model(
     between_order, within_order
         Level orders (default: categorical order, else sorted); the first level is the
         reference of the treatment-coded coefficients.
+    confidence
+        Confidence level of the coefficients' Wald intervals (0.95, as lme4's ``confint``).
 
     Returns
     -------
     MixedModelResult
-        ``effects`` (type 3 Wald chi-square tests), ``coefficients`` (treatment coding) and
-        ``variance`` (random intercept and residual variance).
+        ``effects`` (type 3 Wald chi-square tests), ``coefficients`` (treatment coding, with
+        Wald intervals), ``variance`` (random intercept and residual variance) and Nakagawa's
+        marginal and conditional R^2.
 
     Raises
     ------
@@ -157,12 +172,21 @@ def linear_mixed_model(
     effect's coefficients. lme4 prints no p-values; the z and chi-square p-values here ignore
     the uncertainty of the variance components and are anti-conservative with few subjects
     (Satterthwaite or Kenward-Roger denominator degrees of freedom, as in lmerTest, are not
-    computed).
+    computed); so are the Wald intervals, estimate -/+ z_(1 - alpha/2) SE, which equal lme4's
+    ``confint(fit, method = "Wald")`` (its profile intervals are not computed).
+
+    The R^2 of Nakagawa, Johnson & Schielzeth (2017) equal ``performance::r2_nakagawa`` for
+    this random-intercept model, computed from the variance components of the fit (REML or
+    ML, as ``reml``). Like the variance components, they are point estimates without
+    intervals.
 
     References
     ----------
     Bates, D., Maechler, M., Bolker, B. & Walker, S. (2015). Fitting linear mixed-effects
     models using lme4. Journal of Statistical Software, 67(1), 1-48.
+    Nakagawa, S., Johnson, P. C. D. & Schielzeth, H. (2017). The coefficient of determination
+    R^2 and intra-class correlation coefficient from generalized linear mixed-effects models
+    revisited and expanded. Journal of the Royal Society Interface, 14(134), 20170213.
 
     Examples
     --------
@@ -180,6 +204,8 @@ def linear_mixed_model(
     """
     require_columns(data, {"dv": dv, "between": between, "within": within, "subject": subject},
                     "linear_mixed_model")
+    if not 0 < confidence < 1:
+        raise DesignError(f"confidence must be between 0 and 1, got {confidence!r}")
     y_all = numeric_values(data, dv)
     keep = ~np.isnan(y_all)
     rows = data.loc[keep]
@@ -218,7 +244,7 @@ def linear_mixed_model(
     beta, cov, tau2, sigma2, llf = _fit(y, x, s, reml)
     se = np.sqrt(np.diag(cov))
     z = beta / se
-    q = stats.norm.ppf(0.975)
+    q = stats.norm.ppf((1 + confidence) / 2)
     n = len(y)
     coefficients = pd.DataFrame({
         "source": names, "statistic": z, "df1": np.nan, "df2": np.nan,
@@ -245,9 +271,14 @@ def linear_mixed_model(
     variance = pd.DataFrame({"component": [subject, "residual"], "variance": [tau2, sigma2],
                              "std": [np.sqrt(tau2), np.sqrt(sigma2)]},
                             columns=list(VARIANCE_COLUMNS))
+    fixed_variance = float(np.var(x @ beta, ddof=1))
+    total = fixed_variance + tau2 + sigma2
     return MixedModelResult(effects=effects, coefficients=coefficients, variance=variance,
                             log_likelihood=llf, reml=reml,
-                            n_subjects=len(s_levels), singular=tau2 <= 1e-10 * sigma2)
+                            n_subjects=len(s_levels), singular=tau2 <= 1e-10 * sigma2,
+                            r2_marginal=fixed_variance / total,
+                            r2_conditional=(fixed_variance + tau2) / total,
+                            confidence=float(confidence))
 
 
 def _fit(y: np.ndarray, x: np.ndarray, subjects: np.ndarray,

@@ -99,6 +99,21 @@ def _hodges_lehmann(
     return estimate, low, high
 
 
+def _rank_biserial_interval(r: float, n1: int, n2: int, confidence: float,
+                            alternative: str) -> tuple[float, float]:
+    """The Fisher-z interval of the rank-biserial correlation (``effectsize::rank_biserial``)."""
+    level = confidence if alternative == "two-sided" else 2 * confidence - 1
+    half = stats.norm.ppf(1 - (1 - level) / 2) * np.sqrt((n1 + n2 + 1) / (3 * n1 * n2))
+    with np.errstate(divide="ignore"):
+        z = np.arctanh(r)
+    low, high = float(np.tanh(z - half)), float(np.tanh(z + half))
+    if alternative == "less":
+        low = -1.0
+    elif alternative == "greater":
+        high = 1.0
+    return low, high
+
+
 class RepeatedSubjectsWarning(UserWarning):
     """A between-subjects test got several rows of one subject, which it counts as
     independent subjects."""
@@ -155,8 +170,8 @@ def mann_whitney(
         The two groups in the order to compare (default: categorical order, else sorted).
         The reported U is the first group's.
     confidence
-        Confidence level of the Hodges-Lehmann interval (one-sided for a one-sided
-        ``alternative``, as R).
+        Confidence level of the Hodges-Lehmann interval and of the rank-biserial
+        correlation's (one-sided for a one-sided ``alternative``, as R).
     subject
         The column that identifies a subject (default ``"participant"``, when ``data`` has
         it; None: no check). The test treats every row as an independent subject, so rows
@@ -168,8 +183,8 @@ def mann_whitney(
     pandas.DataFrame
         One row with the :data:`~hrcstats.columns.RESULT_COLUMNS` (``statistic`` = U of the
         first group, ``df1``/``df2`` NaN, ``effect_size`` = rank-biserial correlation, ``ci_low``
-        /``ci_high`` NaN: no interval of the rank-biserial correlation is computed) and
-        ``u_group``, ``method``,
+        /``ci_high`` its interval at ``confidence``, one-sided for a one-sided ``alternative``)
+        and ``effect_size_ci_method`` (``"fisher_z"``), ``u_group``, ``method``,
         ``alternative``, ``z``, ``r`` (= Z / sqrt(N)), ``cles`` (common-language effect size
         P(X > Y) + P(X = Y) / 2), ``hodges_lehmann`` (median of all differences first -
         second) with its interval ``hl_ci_low, hl_ci_high`` at ``confidence``, ``n1, n2,
@@ -187,7 +202,11 @@ def mann_whitney(
     ``wilcox.test(x, y, exact=, correct=)`` (W = U of x) for the same choice of method.
     Z is the tie-corrected normal deviate of U without continuity correction. The rank-biserial
     correlation is 2 U / (n1 n2) - 1 (positive when the first group tends to be larger, as
-    pingouin 0.7's ``RBC``). The Hodges-Lehmann confidence interval uses order
+    pingouin 0.7's ``RBC``). Its interval is that of ``effectsize::rank_biserial``: normal on
+    Fisher's z, tanh(atanh(r) -/+ z_(1 - alpha/2) sqrt((n1 + n2 + 1) / (3 n1 n2))), with the
+    bound on the side of a one-sided ``alternative`` set to -1 or 1 (its z then at
+    ``confidence``); r = -1 or 1 gives the degenerate interval [r, r], as effectsize. The
+    Hodges-Lehmann confidence interval uses order
     statistics of the n1 n2 differences: with the exact method the critical value of the exact
     U distribution (identical to R's ``wilcox.test(conf.int=TRUE)``), otherwise the normal
     approximation (R then inverts the asymptotic test numerically and can differ slightly).
@@ -233,17 +252,20 @@ def mann_whitney(
     sigma = np.sqrt(n1 * n2 / 12 * ((n + 1) - tie_term))
     z = (u1 - n1 * n2 / 2) / sigma if sigma > 0 else np.nan
     hl, lo, hi = _hodges_lehmann(x, y, confidence, used == "exact", sigma, alternative)
+    rank_biserial = 2 * u1 / (n1 * n2) - 1
+    rb_low, rb_high = _rank_biserial_interval(rank_biserial, n1, n2, confidence, alternative)
     row = {
         "source": str(between),
         "statistic": u1,
         "df1": np.nan,
         "df2": np.nan,
         "p_value": float(res.pvalue),
-        "effect_size": 2 * u1 / (n1 * n2) - 1,
+        "effect_size": rank_biserial,
         "effect_size_kind": "rank_biserial",
-        "ci_low": np.nan,
-        "ci_high": np.nan,
+        "ci_low": rb_low,
+        "ci_high": rb_high,
         "n": n,
+        "effect_size_ci_method": "fisher_z",
         "u_group": levels[0],
         "versus": levels[1],
         "method": used + ("" if used == "exact" or not continuity else "+continuity"),

@@ -55,6 +55,36 @@ def _check_against_lme4(blocks: pd.DataFrame, dataset: str, dv: str, fit: str) -
     assert res.effects["n"].iloc[0] == len(blocks)
 
 
+LMM_EFFECTS = pd.read_csv(REFERENCE / "lmm_effects.csv")
+
+
+def _check_effect_sizes_against_r(blocks: pd.DataFrame, dataset: str, dv: str,
+                                  fit: str) -> None:
+    """Wald intervals and Nakagawa R^2 against tests/reference/stats/effect_sizes.R: R 4.2.2
+    Patched (2022-11-10 r83330), lme4 1.1.31, performance 0.10.2, insight 0.19.0 (Debian):
+    confint(fit, method = "Wald", level = 0.95 / 0.90) and r2_nakagawa(fit) of the lmer fits
+    of lmm_lme4.R. Both are closed forms of the fit, so they agree to the fit's own tolerance
+    (estimates and variances to 1e-6 relative, above): 1e-6 relative, 1e-8 absolute for
+    bounds near 0."""
+    ref = LMM_EFFECTS[(LMM_EFFECTS["dataset"] == dataset) & (LMM_EFFECTS["dv"] == dv)
+                      & (LMM_EFFECTS["fit"] == fit)]
+
+    def values(quantity: str) -> np.ndarray:
+        return ref.loc[ref["quantity"] == quantity, "value"].to_numpy(float)
+
+    for level in (0.95, 0.90):
+        res = linear_mixed_model(blocks, dv=dv, between="group", within="block",
+                                 subject="participant", reml=fit == "REML", confidence=level)
+        scale = float(np.abs(res.coefficients["estimate"]).max())
+        np.testing.assert_allclose(res.coefficients["ci_low"], values(f"wald_low_{level}"),
+                                   rtol=1e-6, atol=1e-8 * scale)
+        np.testing.assert_allclose(res.coefficients["ci_high"], values(f"wald_high_{level}"),
+                                   rtol=1e-6, atol=1e-8 * scale)
+        assert res.confidence == level
+    assert res.r2_marginal == pytest.approx(values("r2_marginal")[0], rel=1e-6)
+    assert res.r2_conditional == pytest.approx(values("r2_conditional")[0], rel=1e-6)
+
+
 @pytest.fixture(scope="module")
 def example_blocks() -> pd.DataFrame:
     blocks = pd.read_csv(REFERENCE / "lmm_example_blocks.csv", dtype={"participant": str})
@@ -70,6 +100,7 @@ def example_blocks() -> pd.DataFrame:
 @pytest.mark.parametrize("dv", DVS)
 def test_example_study_equals_lme4(example_blocks, dv, fit):
     _check_against_lme4(example_blocks, "example", dv, fit)
+    _check_effect_sizes_against_r(example_blocks, "example", dv, fit)
 
 
 @pytest.mark.parametrize("fit", ["REML", "ML"])
@@ -79,6 +110,7 @@ def test_unbalanced_example_equals_lme4(example_blocks, dv, fit):
     missing = (((example_blocks["participant"] == "P03") & (example_blocks["block"] == 6))
                | ((example_blocks["participant"] == "P12") & example_blocks["block"].isin([2, 3])))
     _check_against_lme4(example_blocks[~missing], "example_unbalanced", dv, fit)
+    _check_effect_sizes_against_r(example_blocks[~missing], "example_unbalanced", dv, fit)
 
 
 @pytest.mark.realdata
@@ -88,6 +120,7 @@ def test_real_main_study_equals_lme4(shared_data, dv, fit):
     blocks = _lmm_data().real_main_blocks(shared_data)
     assert len(blocks) == 96
     _check_against_lme4(blocks, "real_main", dv, fit)
+    _check_effect_sizes_against_r(blocks, "real_main", dv, fit)
 
 
 def test_result_tables_and_derived_columns(example_blocks):
@@ -103,9 +136,30 @@ def test_result_tables_and_derived_columns(example_blocks):
     np.testing.assert_allclose(c["statistic"], c["estimate"] / c["std_error"])
     np.testing.assert_allclose(c["p_value"], 2 * stats.norm.sf(np.abs(c["statistic"])))
     np.testing.assert_allclose(c["ci_high"] - c["estimate"], 1.959963984540054 * c["std_error"])
+    # Nakagawa's R^2 from the variance components: the fixed part's variance (n - 1) first
+    tau2, sigma2 = res.variance["variance"]
+    estimates = res.coefficients.set_index("source")["estimate"]
+    fitted_fixed = estimates["Intercept"] + sum(
+        estimates[name] * column for name, column in _treatment_columns(example_blocks).items())
+    var_f = float(np.var(fitted_fixed, ddof=1))
+    assert res.r2_marginal == pytest.approx(var_f / (var_f + tau2 + sigma2), rel=1e-12)
+    assert res.r2_conditional == pytest.approx((var_f + tau2) / (var_f + tau2 + sigma2),
+                                               rel=1e-12)
+    assert 0 < res.r2_marginal < res.r2_conditional < 1
     np.testing.assert_allclose(res.effects["p_value"],
                                stats.chi2.sf(res.effects["statistic"], res.effects["df1"]))
     assert (res.coefficients["n"] == 96).all()
+
+
+def _treatment_columns(blocks: pd.DataFrame) -> dict[str, np.ndarray]:
+    """The treatment-coded columns of group * block, named as the coefficients."""
+    tl = (blocks["group"] == "TL").to_numpy(float)
+    columns = {"group[TL]": tl}
+    for b in range(2, 7):
+        in_block = (blocks["block"] == b).to_numpy(float)
+        columns[f"block[{b}]"] = in_block
+        columns[f"group[TL]:block[{b}]"] = tl * in_block
+    return columns
 
 
 def test_level_order_and_missing_values(example_blocks):

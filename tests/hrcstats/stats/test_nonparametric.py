@@ -42,6 +42,28 @@ def test_matches_r_wilcox_test(wilcox_data):
             assert row["hl_ci_high"] == pytest.approx(r["ci_high"], abs=1e-9)
 
 
+def test_rank_biserial_interval_matches_r_effectsize(wilcox_data):
+    # tests/reference/stats/effect_sizes.R: R 4.2.2 Patched (2022-11-10 r83330), effectsize
+    # 0.8.3 (Debian): rank_biserial(x, y, ci = 0.95 / 0.90, alternative); closed form, 1e-12
+    ref = pd.read_csv(REFERENCE / "rank_biserial.csv")
+    assert len(ref) == 24
+    for _, r in ref.iterrows():
+        sub = wilcox_data[wilcox_data["set"] == r["set"]]
+        row = mann_whitney(sub, dv="value", between="group", confidence=r["ci"],
+                           alternative=r["alternative"].replace(".", "-")).iloc[0]
+        assert row["effect_size"] == pytest.approx(r["r"], rel=1e-12, abs=1e-15)
+        assert row["ci_low"] == pytest.approx(r["ci_low"], rel=1e-12, abs=1e-15)
+        assert row["ci_high"] == pytest.approx(r["ci_high"], rel=1e-12, abs=1e-15)
+        assert row["effect_size_ci_method"] == "fisher_z"
+
+
+def test_rank_biserial_interval_at_complete_separation():
+    # r = 1 (every x above every y): atanh(1) is infinite and effectsize gives [1, 1]
+    d = pd.DataFrame({"g": ["a"] * 4 + ["b"] * 4, "y": [5.0, 6, 7, 8, 1, 2, 3, 4]})
+    row = mann_whitney(d, dv="y", between="g").iloc[0]
+    assert (row["effect_size"], row["ci_low"], row["ci_high"]) == (1.0, 1.0, 1.0)
+
+
 @pytest.mark.parametrize("alternative", ["two-sided", "less", "greater"])
 @pytest.mark.parametrize("method", ["auto", "asymptotic"])
 @pytest.mark.parametrize("continuity", [True, False])
