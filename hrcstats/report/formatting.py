@@ -26,6 +26,7 @@ __all__ = [
     "apa_p",
     "apa_stat",
     "fmt_cell",
+    "fmt_ci",
     "fmt_df",
     "fmt_int",
     "fmt_mean_sd",
@@ -127,6 +128,22 @@ def fmt_range(low: Any, high: Any, digits: int = 0) -> str:
     return f"{fmt_num(low, digits)}\u2013{fmt_num(high, digits)}"
 
 
+def fmt_ci(low: Any, high: Any, digits: int = 2, *, bounded: bool = False) -> str:
+    """A confidence interval in brackets: ``fmt_ci(-0.5, 1.25) -> "[\u22120.50, 1.25]"``.
+
+    ``bounded`` drops the leading zero (APA, for values bounded by 1 such as r and R^2:
+    ``fmt_ci(-0.12, 0.64, bounded=True) -> "[\u2212.12, .64]"``); an unbounded end prints as
+    ``\u2212\u221e`` or ``\u221e``, a missing one as an en dash.
+    """
+
+    def end(value: Any) -> str:
+        if isinstance(value, Real) and math.isinf(float(value)):
+            return "\u221e" if float(value) > 0 else _MINUS + "\u221e"
+        return fmt_r(value, digits) if bounded else fmt_num(value, digits)
+
+    return f"[{end(low)}, {end(high)}]"
+
+
 _CELL_FORMATS = {
     "num": fmt_num,
     "int": lambda v, digits=0: fmt_int(v),
@@ -190,6 +207,7 @@ FILTERS = {
     "fmt_df": fmt_df,
     "fmt_mean_sd": fmt_mean_sd,
     "fmt_range": fmt_range,
+    "fmt_ci": fmt_ci,
     "fmt_cell": fmt_cell,
     "apa_p": apa_p,
     "apa_stat": apa_stat,

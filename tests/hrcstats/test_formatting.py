@@ -14,6 +14,7 @@ from hrcstats.report.formatting import (
     apa_p,
     apa_stat,
     fmt_cell,
+    fmt_ci,
     fmt_df,
     fmt_int,
     fmt_mean_sd,
@@ -80,3 +81,12 @@ def test_fmt_cell_styles():
     assert isinstance(fmt_cell(Cell("<i>x</i>", "html")), Markup)
     with pytest.raises(ValueError, match="unknown cell style"):
         fmt_cell(Cell(1, "percent"))
+
+
+def test_fmt_ci():
+    assert fmt_ci(-0.5, 1.25) == "[\u22120.50, 1.25]"
+    assert fmt_ci(-0.1234, 0.6449, bounded=True) == "[\u2212.12, .64]"
+    assert fmt_ci(0.1, 0.25, 3) == "[0.100, 0.250]"
+    assert fmt_ci(-np.inf, -2.335) == "[\u2212\u221e, \u22122.33]"
+    assert fmt_ci(np.float64(0.5), np.inf) == "[0.50, \u221e]"
+    assert fmt_ci(np.nan, None) == f"[{MISSING}, {MISSING}]"

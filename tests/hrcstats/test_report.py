@@ -23,7 +23,8 @@ from hrcstats.cli import app
 from hrcstats.manifest import Manifest
 from hrcstats.outputs import OutputError
 from hrcstats.report import KindError, ReportError, available_kinds, build_report, load_kind
-from hrcstats.stats import robust_mixed_anova
+from hrcstats.report.formatting import fmt_ci, fmt_num, fmt_r
+from hrcstats.stats import robust_between_effects, robust_mixed_anova
 
 THESIS_SECTIONS = [s.id for s in load_kind("thesis").sections]
 
@@ -222,6 +223,12 @@ def test_statistics_sections_with_the_stats_module(full_report):
     assert list(mw[["block", "variable"]].itertuples(index=False, name=None)) == [
         ("first", "Score"), ("first", "Wins"), ("last", "Score"), ("last", "Wins")]
     assert set(mw["u_group"]) == {"TL"}  # the thesis kind reports U of TL (group_order)
+    # the rank-biserial r's interval (effectsize's, checked in tests/hrcstats/stats/)
+    assert (mw["ci_low"] < mw["effect_size"]).all() and (mw["effect_size"] < mw["ci_high"]).all()
+    last = mw.iloc[2]
+    section = html.split('id="section-mann_whitney"')[1].split("</section>")[0]
+    assert (f"<i>r<sub>rb</sub></i> = {fmt_r(last['effect_size'])}, 95% CI "
+            f"{fmt_ci(last['ci_low'], last['ci_high'], bounded=True)}") in section
     assert {"n_TL", "n_NoTL", "median_TL", "median_NoTL"} <= set(mw.columns)
     assert "<i>U</i> is the statistic of group TL" in html
     normality = pd.read_csv(out / "tables" / "normality.csv")
@@ -262,6 +269,23 @@ def test_robust_anova_table_when_the_design_allows_it(tmp_path):
     row = want.iloc[0]
     assert (f"Group: <i>F</i>(1, {row['df2']:.2f}) = {row['statistic']:.2f}, <i>p</i> ") in html
     assert "16 participants with a unique id each (NoTL: 8, TL: 8)" in html
+    # the group row carries the AKP robust d of TL - NoTL on the participants' means
+    # (robust_between_effects, checked against WRS2's steps in tests/hrcstats/stats/) with the
+    # kind's bootstrap settings (500 resamples, seed 2024)
+    effects = robust_between_effects(blocks[blocks["phase"] == "test"],
+                                     dv="mean_normalized_distance", between="group",
+                                     within="block", subject="participant", tr=0.2, nboot=500,
+                                     rng=2024, between_order=["TL", "NoTL"])
+    group = table.set_index("source").loc["group"]
+    assert group["effect_size_kind"] == "akp_robust_d"
+    for column in ("effect_size", "ci_low", "ci_high"):
+        assert group[column] == pytest.approx(effects.iloc[0][column], rel=1e-6)  # CSV
+    assert table.loc[1:, "effect_size"].isna().all()
+    section = html.split('id="section-robust_anova"')[1].split("</section>")[0]
+    d = effects.iloc[0]
+    assert (f"<i>d<sub>AKP</sub></i> = {fmt_num(d['effect_size'])}, 95% CI "
+            f"{fmt_ci(d['ci_low'], d['ci_high'])}") in section
+    assert "<i>d</i><sub>AKP</sub></th>" in section and "of group TL minus group NoTL" in section
 
 
 def test_questionnaire_sections_with_scores(full_report):
@@ -352,6 +376,19 @@ def test_mixed_model_section_reports_the_models_of_score_and_distance(tmp_path):
                                   subject="participant", between_order=study.groups).effects
         np.testing.assert_allclose(table["statistic"], want["statistic"], rtol=1e-9)
         np.testing.assert_allclose(table["p_value"], want["p_value"], rtol=1e-9)
+        # R^2 and the coefficients' Wald intervals (checked against R in tests/hrcstats/stats/)
+        model = linear_mixed_model(blocks, dv=dv, between="group", within="block",
+                                   subject="participant", between_order=study.groups)
+        fit = pd.read_csv(out / "tables" / f"mixed_model_{dv}_fit.csv").iloc[0]
+        assert fit["r2_marginal"] == pytest.approx(model.r2_marginal, rel=1e-6)  # CSV
+        assert fit["r2_conditional"] == pytest.approx(model.r2_conditional, rel=1e-6)
+        assert (f"marginal <i>R</i><sup>2</sup> = {fmt_r(model.r2_marginal)}, conditional "
+                f"<i>R</i><sup>2</sup> = {fmt_r(model.r2_conditional)}") in html
+        coefficients = pd.read_csv(out / "tables" / f"mixed_model_{dv}_coefficients.csv")
+        np.testing.assert_allclose(coefficients[["ci_low", "ci_high"]],
+                                   model.coefficients[["ci_low", "ci_high"]], rtol=1e-6)
+    assert "Fixed effects of the linear mixed model of score" in html
+    assert ">Intercept (NoTL, block Baseline)</td>" in html and "TL \u00d7 block 6" in html
 
 
 def test_figures_drawn_in_parallel_are_the_bytes_drawn_one_by_one(tiny, tmp_path, monkeypatch):
