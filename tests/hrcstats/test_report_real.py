@@ -45,6 +45,10 @@ def test_table_6_4_correct_design(real_report):
     assert table.loc["group", "df2"] == pytest.approx(9.135107, rel=1e-6)
     assert table.loc["block", "statistic"] == pytest.approx(8.333690, rel=1e-6)
     assert table.loc["group:block", "p_value"] == pytest.approx(0.341279, rel=1e-5)
+    # the AKP robust d of TL - NoTL on the participants' mean distance over the blocks: R code
+    # following WRS2's akp.effect (tests/reference/stats/effect_sizes.R, NoTL - TL there)
+    assert table.loc["group", "effect_size"] == pytest.approx(-2.655103227611964, rel=1e-6)
+    assert table.loc["group", "ci_high"] < 0  # the 95% bootstrap interval excludes 0
 
 
 def test_interaction_times_as_printed(real_report):

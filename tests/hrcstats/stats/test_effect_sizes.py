@@ -116,6 +116,31 @@ def test_mixed_designs_match_the_wrs2_steps_in_r(case):
                                atol=CLOSED_FORM)
 
 
+@pytest.mark.realdata
+@pytest.mark.parametrize("dv", ["mean_score", "mean_normalized_distance"])
+def test_real_main_study_matches_the_wrs2_steps_in_r(shared_data, dv):
+    # the real main study's test blocks as lmm_data.py builds them (the distance normalised by
+    # the block's longest game); effect_sizes.R run with their folder
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("lmm_data", REFERENCE / "lmm_data.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    blocks = module.real_main_blocks(shared_data)
+    case = {"mean_score": "real_main_score", "mean_normalized_distance": "real_main_distance"}[dv]
+    refs = AKP[AKP["case"] == case].reset_index(drop=True)
+    res = robust_between_effects(blocks, dv=dv, between="group", within="block",
+                                 subject="participant", nboot=200, rng=0)
+    np.testing.assert_allclose(res["effect_size"], refs["d"], rtol=CLOSED_FORM)
+    wide = blocks.pivot_table(index=["group", "participant"], columns="block", values=dv)
+    first, second = (wide.loc[g].to_numpy() for g in ("NoTL", "TL"))
+    replay = _akp_with_interval(np.column_stack([first.mean(axis=1), first]),
+                                np.column_stack([second.mean(axis=1), second]),
+                                *_indices(case), 0.2, 0.95)
+    np.testing.assert_allclose(replay["low"], refs["ci_low"], rtol=CLOSED_FORM)
+    np.testing.assert_allclose(replay["high"], refs["ci_high"], rtol=CLOSED_FORM)
+
+
 def test_result_columns_sign_and_reproducibility():
     data = pd.read_csv(REFERENCE / "akp_data.csv")
     data = data[data["set"] == "heavy_12_9"]

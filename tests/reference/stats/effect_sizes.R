@@ -20,8 +20,9 @@
 #    TRUE) is x[sample.int(n, n, TRUE)], checked below), so the test replays the resamples.
 #    - akp_data.csv: two-group data sets drawn here (seeded, rounded);
 #    - mixed designs (the two-group WRS2 examples f_hangover and f_picture, the example
-#      study's blocks): the AKP d of each subject's mean over the within levels and at every
-#      within level, subjects resampled within each group (all their levels together).
+#      study's blocks and, with DIR, the real main study's): the AKP d of each subject's mean
+#      over the within levels and at every within level, subjects resampled within each group
+#      (all their levels together).
 #    At tr = 0 the d is also computed by effectsize::cohens_d (pooled SD), the same number.
 suppressPackageStartupMessages({
   library(effectsize)
@@ -201,6 +202,13 @@ mixed <- list(
   example_distance = list(file = "lmm_example_blocks.csv", id = "participant",
                           between = "group", within = "block", dv = "mean_normalized_distance")
 )
+if (length(args) >= 1) {
+  real <- file.path(args[1], "lmm_real_main_blocks.csv")
+  mixed$real_main_score <- list(file = real, id = "participant", between = "group",
+                                within = "block", dv = "mean_score")
+  mixed$real_main_distance <- list(file = real, id = "participant", between = "group",
+                                   within = "block", dv = "mean_normalized_distance")
+}
 for (name in names(mixed)) {
   m <- mixed[[name]]
   d <- read.csv(m$file, colClasses = "character")
