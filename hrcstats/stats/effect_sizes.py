@@ -22,7 +22,7 @@ from hrcstats.columns import RESULT_COLUMNS
 from hrcstats.errors import DesignError
 from hrcstats.stats._design import Incomplete, mixed_layout
 from hrcstats.stats.nonparametric import _two_groups
-from hrcstats.stats.robust import _check_nboot, _check_tr, _group_slices, _rng
+from hrcstats.stats.robust import _check_nboot, _check_tr, _group_slices, _rng, _trim_winsor
 
 __all__ = ["AKP_CI_METHOD", "akp_constant", "akp_effect", "robust_between_effects"]
 
@@ -72,14 +72,10 @@ def akp_constant(tr: float) -> float:
 
 
 def _trimmed_mean_winsorized_var(x: np.ndarray, tr: float) -> tuple[np.ndarray, np.ndarray]:
-    """Trimmed mean and winsorized variance (divisor n - 1) along axis -2 (WRS2's ``tmean``
-    and ``winvar``): g = floor(tr n) values cut, or pulled in, at each end."""
-    n = x.shape[-2]
-    g = int(np.floor(tr * n))
-    s = np.sort(x, axis=-2)
-    trimmed = s[..., g:n - g, :].mean(axis=-2)
-    winsorized = np.clip(x, s[..., g:g + 1, :], s[..., n - g - 1:n - g, :])
-    return trimmed, winsorized.var(axis=-2, ddof=1)
+    """Trimmed mean and winsorized variance (divisor n - 1) of the columns of x along axis -2
+    (WRS2's ``tmean`` and ``winvar``), from bwtrim's trimming and winsorizing."""
+    trimmed, cross_products, _ = _trim_winsor(x, tr)
+    return trimmed, np.diagonal(cross_products, axis1=-2, axis2=-1) / (x.shape[-2] - 1)
 
 
 def _akp_d(x: np.ndarray, y: np.ndarray, tr: float) -> tuple[np.ndarray, ...]:
