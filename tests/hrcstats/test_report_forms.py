@@ -1,8 +1,9 @@
 """The report's questionnaire sections from a real-format export (issue 11): a study whose
 ``[[surveys]]`` entry is the original study's Questionnaire 1 as its Google Form exports it
 (``form = "thesis-q1"``, no column map) fills Table 6.1, one Big Five and one PVQ-21 figure
-with both groups (the thesis's Figures 6.1-6.4 drew one per group) and Table 6.2, and says who failed the attention check and who is
-missing on either side (as the thesis's KXP, answering twice, and AXG, not at all).
+with both groups (the thesis's Figures 6.1-6.4 drew one per group) and Table 6.2, and says who
+failed the attention check and who is missing on either side (as the thesis's KXP, answering
+twice, and AXG, not at all).
 
 Expected values are computed by hand from the answers with the published keys of
 ``test_forms.py``.
