@@ -115,7 +115,7 @@ class LfDConfig:
     their games, 58-516 transitions) ended at temperature 4.8-5.0, critic loss 227-328 and a
     mean Q of the demonstrated actions of 86-90, where no return exceeds 10; the actor gave the
     demonstrated action a mean probability of 0.19-0.58. With the margin loss all 18 stayed
-    bounded (temperature 0.10-0.65, |Q| at most 56) and that probability was 0.42-0.70
+    bounded (temperature 0.10-0.65, ``|Q|`` at most 56) and that probability was 0.42-0.70
     (``benchmarks/lfd_pretraining_dynamics.py``, ``benchmarks/results/
     lfd_pretraining_dynamics.txt``). 0: the TD loss alone, as the presets before this option"""
     margin_weight: float = 0.0

@@ -26,7 +26,7 @@ controller's settings were fitted, with anticipation on, to the human side of th
 (``benchmarks/human_model.py`` prints both): the population with a uniformly random agent in its
 baseline block and with a trained agent in later blocks, and the expert, against the real
 baselines, the real TL groups' later blocks and the real expert runs (command-switch rate, share
-of non-zero commands, mean |vy|, steps to win).
+of non-zero commands, mean ``|vy|``, steps to win).
 
 Latent traits (Big Five, attitude to AI) are drawn per participant; they shift skill and
 learning a little and produce the questionnaire answers of :mod:`simstudy.surveys`.
@@ -90,7 +90,7 @@ real expert's games (``benchmarks/calibration.py --expert``): with a uniformly r
 sessions' baselines (9 runs, median 41.8, range 0-71); with 40 untrained agents, per-agent means
 median 51.4 (10-96) against the 15 initialised-agent runs' 54.0 (20-83). Human side with a
 uniformly random agent (``benchmarks/human_model.py``): switch rate 0.24, non-zero commands 0.99,
-mean |vy| 0.025 m/s, against the real expert runs' 0.16-0.29, 0.95-1.0 and 0.021-0.037."""
+mean ``|vy|`` 0.025 m/s, against the real expert runs' 0.16-0.29, 0.95-1.0 and 0.021-0.037."""
 
 
 def sample_profiles(n: int, rng: np.random.Generator) -> list[HumanProfile]:
@@ -118,7 +118,7 @@ class ControllerParams:
     """largest desired speed (m/s) before practice"""
     pace_drop: float = 0.3
     """share of the speed cap that practice takes away, scaled by the learning progress
-    (participants learn not to rush ahead of the agent: the real No-TL mean |vy| falls from
+    (participants learn not to rush ahead of the agent: the real No-TL mean ``|vy|`` falls from
     0.042-0.049 to 0.022-0.033 m/s over the test blocks while their wins rise)"""
     hysteresis: tuple[float, float] = (0.015, 0.008)
     """band of velocity mismatch inside which the latched key is kept (m/s)"""
