@@ -23,7 +23,7 @@ from hrcstats import __version__  # noqa: E402
 
 project = "hrcstats"
 author = "the hrcstats developers"
-copyright = "2026, the hrcstats developers"  # noqa: A001
+copyright = "2026, the hrcstats developers"
 version = release = __version__
 
 extensions = [
