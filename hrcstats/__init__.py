@@ -14,10 +14,15 @@ after a bare ``import hrcstats``.
 
 import importlib
 from types import ModuleType
+from typing import TYPE_CHECKING
 
 from hrcstats._version import __version__
 from hrcstats.errors import DataError, DesignError, HrcStatsError, OutputError, StudyError
 from hrcstats.study import Design, Participant, Study, load_study
+
+if TYPE_CHECKING:  # type checkers and editors see the lazily imported subpackages
+    from hrcstats import datasets as datasets
+    from hrcstats import stats as stats
 
 __all__ = [
     "DataError",
