@@ -49,17 +49,17 @@ The method on the game
 * **Stage 2** (:meth:`AMACAgents.train`): inside each offline session of the protocol, SAC-style
   updates of the actor, every critic, the temperature and the discriminator.
 
-Batched model as in :mod:`simstudy.sac`: every network holds all N agents (``W: [N, out, in]``,
-``torch.baddbmm``), losses are sums of per-agent means, the optimisers are fused Adam, and each
-agent has its own generator (initial weights, replay sampling), so N agents trained together are
-bit-identical in float64 to the same agents trained one at a time (``tests/simstudy/
-test_amac.py``: batches of 16, 32, and the defaults' 256 and 128, with one torch thread). That
-equality rests on torch's CPU kernels doing the same arithmetic for a ``[1, ...]`` and an
-``[N, ...]`` stack, which they do not for every size: with a discriminator batch of 8, 12, 20 or
-24, or a critic batch of 24 or 40, the last bits differ after a few updates; and with two intra-op
-threads at batch 256 SAC's own batched model differs too (``DiscreteSAC``, torch 2.13, checked
-while writing these tests). Keep batch sizes multiples of 16 and one thread where the equality
-matters.
+Batched model as in :mod:`simstudy.sac`, from the same pieces (:mod:`simstudy.networks`): every
+network holds all N agents (``W: [N, out, in]``, ``torch.baddbmm``), losses are sums of per-agent
+means, the optimisers are fused Adam, and each agent has its own generator (initial weights,
+replay sampling), so N agents trained together are bit-identical in float64 to the same agents
+trained one at a time (``tests/simstudy/test_amac.py``: batches of 16, 32, and the defaults' 256
+and 128, with one torch thread). That equality rests on torch's CPU kernels doing the same
+arithmetic for a ``[1, ...]`` and an ``[N, ...]`` stack, which they do not for every size: with a
+discriminator batch of 8, 12, 20 or 24, or a critic batch of 24 or 40, the last bits differ after
+a few updates; and with two intra-op threads at batch 256 SAC's own batched model differs too
+(``DiscreteSAC``, torch 2.13, checked while writing these tests). Keep batch sizes multiples of 16
+and one thread where the equality matters.
 
 Known limits: the GAIL stream ends with the game's win (``done``) like the game stream, so with
 the positive ``-log(1 - D)`` reward it favours longer games (the absorbing-state bias of
@@ -79,8 +79,9 @@ import numpy as np
 import torch
 
 from simstudy.errors import SimStudyError
+from simstudy.networks import StackedMLP, mlp, q_values
 from simstudy.policy import Policy
-from simstudy.sac import ReplayBuffer, SACConfig, _linear, _Stack
+from simstudy.sac import ReplayBuffer, SACConfig
 
 __all__ = [
     "AMACAgents",
@@ -371,7 +372,7 @@ class AMACAgents:
         self.act_fn = torch.relu if sac_config.activation == "relu" else torch.tanh
         h, o, a = sac_config.hidden, sac_config.obs_dim, sac_config.n_actions
         # actor: o-h-h-a on the agent's observation, drawn first from the agent's own generator
-        self.actor = _Stack([(o, h), (h, h), (h, a)], rngs, self.dtype)
+        self.actor = StackedMLP([(o, h), (h, h), (h, a)], rngs, self.dtype)
         # critics: S streams x T twins, stacked stream-major on the agent axis: row
         # (j * T + t) * N + i is agent i's twin t of stream j; each row has its own generator,
         # spawned from the agent's, so an agent's draws do not depend on N
@@ -381,8 +382,8 @@ class AMACAgents:
         self.critic_in = o + (1 if config.critic_key else 0)
         critic_sizes = [(self.critic_in, h), (h, h), (h, a)] + (
             [(h, 1)] if sac_config.dueling else [])
-        self.critic = _Stack(critic_sizes, critic_rngs, self.dtype)
-        self.target = _Stack(critic_sizes, [np.random.default_rng(0)] * len(critic_rngs),
+        self.critic = StackedMLP(critic_sizes, critic_rngs, self.dtype)
+        self.target = StackedMLP(critic_sizes, [np.random.default_rng(0)] * len(critic_rngs),
                              self.dtype)
         with torch.no_grad():
             for t, s in zip(self.target.parameters(), self.critic.parameters(), strict=True):
@@ -390,7 +391,7 @@ class AMACAgents:
                 t.copy_(s)
         # discriminator: logits z(s)[a] of D(s, a), o-hd-hd-a
         hd = config.disc_hidden
-        self.disc = _Stack([(o, hd), (hd, hd), (hd, a)], [c[-1] for c in children], self.dtype)
+        self.disc = StackedMLP([(o, hd), (hd, hd), (hd, a)], [c[-1] for c in children], self.dtype)
         self.log_alpha = torch.zeros(n_agents, dtype=self.dtype, requires_grad=True)
         self.target_entropy = torch.tensor(entropy, dtype=self.dtype)
         eps = sac_config.adam_eps
@@ -408,32 +409,21 @@ class AMACAgents:
 
     # ------------------------------------------------------------------ forward passes
     def _policy(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        x = self.act_fn(_linear(obs, self.actor.layers[0]))
-        x = self.act_fn(_linear(x, self.actor.layers[1]))
-        logp = torch.log_softmax(_linear(x, self.actor.layers[2]), 1)
+        logp = torch.log_softmax(mlp(self.actor.layers, obs, self.act_fn), 1)
         return logp.exp(), logp
 
     def _logits(self, obs: torch.Tensor) -> torch.Tensor:
         """Discriminator logits ``z(s)`` for every action, ``[N, A, B]``."""
-        x = self.act_fn(_linear(obs, self.disc.layers[0]))
-        x = self.act_fn(_linear(x, self.disc.layers[1]))
-        return _linear(x, self.disc.layers[2])
+        return mlp(self.disc.layers, obs, self.act_fn)
 
     def _critic_input(self, obs: torch.Tensor, key: torch.Tensor) -> torch.Tensor:
         """``[N, d(+1), B]``: the state, and the human's key when the critics see it."""
         return torch.cat([obs, key[:, None, :]], 1) if self.cfg.critic_key else obs
 
-    def _q(self, net: _Stack, x: torch.Tensor) -> list[torch.Tensor]:
+    def _q(self, net: StackedMLP, x: torch.Tensor) -> list[torch.Tensor]:
         """Q of every critic row block for inputs ``x: [N, in, B]``: a list over streams of the
         minimum over the twins, each ``[N, A, B]``, and the twins' values (for the loss)."""
-        xs = torch.cat([x] * self.n_rows, 0)
-        xs = self.act_fn(_linear(xs, net.layers[0]))
-        xs = self.act_fn(_linear(xs, net.layers[1]))
-        adv = _linear(xs, net.layers[2])
-        if self.sac.dueling:
-            q = _linear(xs, net.layers[3]) + adv - adv.mean(1, keepdim=True)
-        else:
-            q = adv
+        q = q_values(net.layers, torch.cat([x] * self.n_rows, 0), self.act_fn, self.sac.dueling)
         return list(q.split(self.n, 0))  # row block j * T + t
 
     def _min_q(self, qs: list[torch.Tensor]) -> list[torch.Tensor]:

@@ -4,17 +4,18 @@ Reads top to bottom like cleanrl's ``sac_atari.py``: the config, the networks, t
 then the update with ``# CRITIC training``, ``# ACTOR training`` and ``# TEMPERATURE training``.
 It is not a script: nothing runs at import, and :class:`DiscreteSAC` is called by the protocol.
 
-Batched model. Every layer holds the weights of all N agents, ``W: [N, out, in]``, and runs as
-one ``torch.baddbmm`` on feature-major activations ``[N, features, batch]``; the loss is the *sum*
-of the agents' own mean losses, so each agent's gradient is exactly its own and Adam
-(element-wise) updates each agent as if it were alone. With one random generator per agent
+Batched model. Every layer holds the weights of all N agents (:mod:`simstudy.networks`); the
+loss is the *sum* of the agents' own mean losses, so each agent's gradient is exactly its own and
+Adam (element-wise) updates each agent as if it were alone. With one random generator per agent
 (initialisation and replay sampling), N agents trained together are bit-identical in float64 to
-the same agents trained one at a time (``tests/simstudy/test_sac.py``). The gradients are
-written out by hand rather than taken by autograd, so that one stacked forward pass serves
-every loss and the backward passes cover only what needs a gradient; a test checks them
-against autograd. In the update, tanh is evaluated as ``2 sigmoid(2z) - 1`` (:func:`_hidden`,
-within 1.8e-7 of ``torch.tanh`` in float32), three times as fast on the AMD EPYC machine;
-acting and the saved policies use ``tanh`` itself.
+the same agents trained one at a time (``tests/simstudy/test_sac.py``). The update's gradients are
+written out by hand, so that one stacked forward pass serves every loss and the backward passes
+cover only what needs a gradient; :func:`simstudy.sac_reference.reference_update` is the same
+update with autograd, as cleanrl writes it, and the tests hold the two together. In the update,
+tanh is evaluated as ``2 sigmoid(2z) - 1`` (:func:`~simstudy.networks.hidden_layer`, within
+1.8e-7 of ``torch.tanh`` in float32), three times as fast on the AMD EPYC machine; acting and the
+saved policies use ``tanh`` itself. Sessions can be sharded over processes
+(:mod:`simstudy.sharding`).
 
 The original code (StavrouNi/hrc_study_tsitosetal, ``scripts/sac_discrete_agent.py``):
 
@@ -50,10 +51,20 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
+from simstudy.networks import (
+    PAD_ENTRIES,
+    Layer,
+    StackedMLP,
+    backward_pass,
+    forward_pass,
+    fused_adam_step,
+    mlp,
+)
 from simstudy.policy import Policy
-from simstudy.sharding import run_shards, shard_bounds
+from simstudy.sharding import shard_bounds, train_sharded
 
-__all__ = ["DQfDLosses", "DiscreteSAC", "ReplayBuffer", "SACConfig", "SessionStats"]
+__all__ = ["DQfDLosses", "DiscreteSAC", "ReplayBuffer", "SACConfig", "SessionStats",
+           "TrainingSession"]
 
 Activation = Literal["relu", "tanh"]
 UpdateOrder = Literal["joint", "sequential"]
@@ -147,137 +158,12 @@ class SessionStats:
     entropy: np.ndarray
 
 
-# ---------------------------------------------------------------- networks (stacked over agents)
-def _xavier(rngs: list[np.random.Generator], fan_in: int, fan_out: int) -> np.ndarray:
-    bound = math.sqrt(6.0 / (fan_in + fan_out))
-    return np.stack([r.uniform(-bound, bound, size=(fan_in, fan_out)) for r in rngs])
-
-
-_PAD = 32
-
 AUTO_SHARD_MIN_UPDATES = 2_000
 """``processes="auto"`` trains a session of fewer updates in one process (a worker process
 takes about 2 s to start; the thesis's sessions have 14,000 updates)."""
 
 _GROUP_BYTES = 3_300_000
 """largest stacked activation (critics and targets, one layer) of one group of agents, bytes"""
-
-
-class _Stack:
-    """Parameters of an MLP for N agents: a list of (W [N,out,in], b [N,out,1]) leaf tensors.
-
-    Activations are stored feature-major, ``x: [N, features, batch]``, and a layer is
-    ``W @ x + b``: the long batch axis is then the GEMM's contiguous output dimension, which on
-    a CPU is several times faster for the 3-action and 1-value heads than ``x @ W`` (the
-    batch as the rows of a 3-column output).
-    """
-
-    def __init__(self, sizes: list[tuple[int, int]], rngs: list[np.random.Generator],
-                 dtype: torch.dtype, device: torch.device | str = "cpu") -> None:
-        self.layers = []
-        for fan_in, fan_out in sizes:
-            w = torch.tensor(_xavier(rngs, fan_in, fan_out).transpose(0, 2, 1).copy(),
-                             dtype=dtype, device=device, requires_grad=True)
-            # Biases are stored padded to 32 entries per agent (only the first fan_out are used)
-            # so that every agent's block of every parameter is a whole number of SIMD vectors:
-            # element-wise kernels (Adam, Polyak) then treat an agent's numbers the same way
-            # whatever N is; a 3-entry bias would fall in the vector body for one N and in the
-            # scalar tail for another, which differs in the last bit (fused multiply-add).
-            b = torch.zeros((len(rngs), _PAD * math.ceil(fan_out / _PAD), 1), dtype=dtype,
-                            device=device)
-            b[:, :fan_out] = 0.01
-            b.requires_grad_(True)
-            self.layers.append((w, b))
-
-    def parameters(self) -> list[torch.Tensor]:
-        return [t for layer in self.layers for t in layer]
-
-
-def _linear(x: torch.Tensor, layer: tuple[torch.Tensor, torch.Tensor]) -> torch.Tensor:
-    w, b = layer
-    return torch.baddbmm(b[:, : w.shape[1]], w, x)
-
-
-_Layer = tuple[torch.Tensor, torch.Tensor]
-"""a batched layer: weights ``[M, out, in]`` and bias ``[M, out, 1]``"""
-
-
-def _hidden(x: torch.Tensor, layer: _Layer, act: str,
-            out: torch.Tensor | None = None) -> torch.Tensor:
-    """One hidden layer ``act(W x + b)`` of a batched MLP on ``x: [M, in, B]``, ``[M, out, B]``
-    (into ``out`` if given).
-
-    tanh is computed as ``2 sigmoid(2 z) - 1``, with ``2 z`` exact from the GEMM's ``alpha``
-    and ``beta`` (a power of two): torch's tanh kernel cost 3-10 ns per element on the AMD
-    EPYC machine (57 % of an update), the sigmoid about 1 ns. It differs from ``torch.tanh``
-    by at most 1.8e-7 in float32 (3e-16 in float64), an absolute error: near 0 the sigmoid's
-    rounding at 0.5 dominates. Every agent's element goes through the same element-wise
-    kernels whatever the batch, so batched and one-by-one training stay the same bits.
-    """
-    w, b = layer
-    if act == "tanh":
-        h = torch.baddbmm(b, w, x, beta=2.0, alpha=2.0, out=out)
-        torch.sigmoid(h, out=h)
-        return h.mul_(2.0).sub_(1.0)
-    return torch.baddbmm(b, w, x, out=out).clamp_min_(0.0)
-
-
-def _hidden_backward(g: torch.Tensor, h: torch.Tensor, act: str) -> torch.Tensor:
-    """The gradient at a hidden layer's pre-activation from the gradient ``g`` at its output
-    ``h``, in place of ``g`` (tanh: ``g (1 - h^2)``; relu: ``g`` where ``h > 0``)."""
-    if act == "tanh":
-        return torch.ops.aten.tanh_backward.grad_input(g, h, grad_input=g)
-    return torch.ops.aten.threshold_backward.grad_input(g, h, 0.0, grad_input=g)
-
-
-def _forward(layers: list[_Layer], x: torch.Tensor, act: str,
-             out: list[torch.Tensor] | None = None) -> tuple[list[torch.Tensor], torch.Tensor]:
-    """A batched MLP on ``x: [M, in, B]`` (:func:`_hidden` layers, a linear output layer),
-    into the buffers ``out`` (one per layer) if given; returns every layer's input and the
-    output."""
-    buffers = out if out is not None else [None] * len(layers)
-    xs = [x]
-    for layer, buffer in zip(layers[:-1], buffers, strict=False):
-        xs.append(_hidden(xs[-1], layer, act, buffer))
-    w, b = layers[-1]
-    return xs, torch.baddbmm(b, w, xs[-1], out=buffers[-1])
-
-
-def _backward(layers: list[_Layer], xs: list[torch.Tensor], g: torch.Tensor, act: str,
-              scratch: tuple[torch.Tensor, torch.Tensor] | None = None) -> list[torch.Tensor]:
-    """Gradients of every layer of :func:`_forward` from the gradient ``g`` of its output:
-    weight ``[M, out, in]``, bias ``[M, out, 1]`` of each layer in turn. No gradient is
-    taken at the input (the states). The gradients at the hidden layers go into the two
-    ``[M, hidden, B]`` buffers ``scratch`` in turn, if given."""
-    grads: list[torch.Tensor] = []
-    for k in reversed(range(len(layers))):
-        x = xs[k]
-        grads[:0] = [torch.bmm(g, x.transpose(1, 2)), g.sum(-1, keepdim=True)]
-        if k:
-            buffer = None if scratch is None else scratch[k % 2]
-            g = _hidden_backward(torch.bmm(layers[k][0].transpose(1, 2), g, out=buffer), x,
-                                 act)
-    return grads
-
-
-def _adam_step(opt: torch.optim.Optimizer) -> None:
-    """``opt.step()`` of a one-group fused Adam as a call of torch's fused kernel: the same
-    arithmetic on the same state tensors (a test compares them bit for bit), without
-    ``Optimizer.step``'s hooks and bookkeeping (a third of a millisecond per update of three
-    optimisers) and the functional ``adam``'s grouping of the tensors (another 60 us)."""
-    group = opt.param_groups[0]
-    params = group["params"]
-    if not opt.state:  # the first step creates the state (moments and step counts)
-        opt.step()
-        return
-    states = [opt.state[p] for p in params]
-    steps = [s["step"] for s in states]
-    torch._foreach_add_(steps, 1.0)
-    beta1, beta2 = group["betas"]
-    torch._fused_adam_(params, [p.grad for p in params], [s["exp_avg"] for s in states],
-                       [s["exp_avg_sq"] for s in states], [], steps, lr=group["lr"],
-                       beta1=beta1, beta2=beta2, weight_decay=group["weight_decay"],
-                       eps=group["eps"], amsgrad=False, maximize=False)
 
 
 def _twins(t: torch.Tensor, lo: int, hi: int, n: int) -> torch.Tensor:
@@ -289,7 +175,7 @@ def _twins(t: torch.Tensor, lo: int, hi: int, n: int) -> torch.Tensor:
 
 
 @dataclass(frozen=True)
-class _Session:
+class TrainingSession:
     """The data of one offline session of :meth:`DiscreteSAC.train` (or of a shard of it)."""
 
     data: torch.Tensor
@@ -331,11 +217,11 @@ class _Workspace:
     and layers of its forward passes, and the copies that fill them (one
     ``torch._foreach_copy_`` per update instead of a ``torch.cat`` per tensor)."""
 
-    actor: list[_Layer]
+    actor: list[Layer]
     """the group's actor layers (views of the parameters)"""
     actor_in: torch.Tensor
     """``[n, d, 2B]``: the states s, then s'"""
-    critic: list[_Layer]
+    critic: list[Layer]
     """the stacked critic pass of ``(2 + 2k) n`` rows: the twin critics, then ``k`` times the
     target twins (on s', and the n-step end state); a dueling head is one layer of A + 1
     outputs (the advantages, then the value)"""
@@ -358,7 +244,7 @@ class _Workspace:
     scratch: dict[str, tuple[torch.Tensor, torch.Tensor]]
     """the backward passes' gradients at the hidden layers (``"critic"``: ``[2n, h, B]``,
     ``"actor"``: ``[n, h, B]``)"""
-    critic_rows: list[_Layer]
+    critic_rows: list[Layer]
     """the twin critics' rows of :attr:`critic` (the part with a gradient)"""
     critic_x: list[torch.Tensor]
     """the twin critics' rows of every layer's input in the stacked pass"""
@@ -421,6 +307,30 @@ class _Workspace:
                    _grad_rows(model.critic.parameters(), widths, lo, hi, model.n, twins=True),
                    _grad_rows([*model.actor.parameters(), model._alpha_param],
                               [*actor_widths, 1], lo, hi, model.n, twins=False))
+
+
+@dataclass(frozen=True, slots=True)
+class _CriticPass:
+    """What the critics' part of an update (:meth:`DiscreteSAC._critic_part`) of one group of
+    agents hands to the actor's part (built once per group and update)."""
+
+    lo: int
+    hi: int
+    """the group: agents ``lo .. hi - 1``"""
+    workspace: _Workspace
+    """the group's buffers, which hold the actor's layer inputs on s"""
+    weight: torch.Tensor
+    """``[n, B]``: the weight of each row of the batch (0 for padding rows)"""
+    alpha: torch.Tensor
+    """``[n, 1, 1]``: the temperature before the update"""
+    q: torch.Tensor
+    """``[2n, A, B]``: the twin critics on s before their step"""
+    p: torch.Tensor
+    """``[n, A, B]``: the policy on s"""
+    logp: torch.Tensor
+    """``[n, A, B]``: its logarithm"""
+    critic_loss: torch.Tensor
+    """``[n]``: the critic loss of each agent (both twins)"""
 
 
 class DiscreteSAC:
@@ -504,21 +414,21 @@ class DiscreteSAC:
                                        if config.dueling else [eye])
         self._workspaces: dict[tuple[int, int, int, int], _Workspace] = {}
         # actor: o-h-h-a; critics: shared o-h-h, advantage head h-a, value head h-1 (dueling)
-        self.actor = _Stack([(o, h), (h, h), (h, a)], rngs, self.dtype, self.device)
+        self.actor = StackedMLP([(o, h), (h, h), (h, a)], rngs, self.dtype, self.device)
         critic_sizes = [(o, h), (h, h), (h, a)] + ([(h, 1)] if config.dueling else [])
         # twin critics stacked on the agent axis: rows 0..N-1 critic 1, N..2N-1 critic 2
-        self.critic = _Stack(critic_sizes, _interleave_twins(rngs), self.dtype, self.device)
-        self.target = _Stack(critic_sizes, [np.random.default_rng(0)] * (2 * n_agents),
+        self.critic = StackedMLP(critic_sizes, _interleave_twins(rngs), self.dtype, self.device)
+        self.target = StackedMLP(critic_sizes, [np.random.default_rng(0)] * (2 * n_agents),
                              self.dtype, self.device)
         with torch.no_grad():
             for t, s in zip(self.target.parameters(), self.critic.parameters(), strict=True):
                 t.requires_grad_(False)
                 t.copy_(s)
-        # log(alpha) of agent i is ``_alpha_param[i, 0]``; the row is padded to _PAD entries
+        # log(alpha) of agent i is ``_alpha_param[i, 0]``; the row is padded to PAD_ENTRIES entries
         # for the reason the biases are (a lone [N] vector puts some agents in the fused Adam
         # kernel's vector body and others in its scalar tail, which differ in the last bit)
-        self._alpha_param = torch.zeros((n_agents, _PAD), dtype=self.dtype, device=self.device,
-                                        requires_grad=True)
+        self._alpha_param = torch.zeros((n_agents, PAD_ENTRIES), dtype=self.dtype,
+                                        device=self.device, requires_grad=True)
         eps = config.adam_eps
         self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=config.actor_lr, eps=eps,
                                           fused=True)
@@ -538,9 +448,7 @@ class DiscreteSAC:
 
     # ------------------------------------------------------------------ forward passes
     def _policy(self, obs: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        x = self.act_fn(_linear(obs, self.actor.layers[0]))
-        x = self.act_fn(_linear(x, self.actor.layers[1]))
-        logp = torch.log_softmax(_linear(x, self.actor.layers[2]), 1)
+        logp = torch.log_softmax(mlp(self.actor.layers, obs, self.act_fn), 1)
         return logp.exp(), logp
 
     def probabilities(self, obs: np.ndarray) -> np.ndarray:
@@ -624,23 +532,24 @@ class DiscreteSAC:
         own = self.buffer.packed(self.dtype, self.cfg.gamma, nstep, demo=False)
         demo = self.demos.packed(self.dtype, self.cfg.gamma, nstep, demo=True)
         # [N, M + D, width]: own rows, then demonstrations
-        session = _Session(torch.cat([own, demo], 1), own.shape[1], sizes.copy(),
+        session = TrainingSession(torch.cat([own, demo], 1), own.shape[1], sizes.copy(),
                            demo_sizes.copy(), share, updates, chunk)
         wanted = self.processes if processes is None else processes
         if wanted == "auto" and updates < AUTO_SHARD_MIN_UPDATES:
             wanted = 1  # starting the worker processes would cost more than it saves
         bounds = shard_bounds(self.n, wanted, self.device)
         if len(bounds) == 1:
-            sums = self._run(session, on_chunk)
+            sums = self.run_session(session, on_chunk)
         else:
-            sums = _train_sharded(self, bounds, session, on_chunk)
+            sums = train_sharded(self, bounds, session, on_chunk)
         mean = (sums / min(updates, 100)).cpu().numpy()
         return SessionStats(updates, mean[0], mean[1], mean[2], mean[3])
 
-    def _run(self, session: _Session,
-             on_chunk: Callable[[int, int], None] | None = None) -> torch.Tensor:
-        """The updates of a session (:meth:`train`) for all agents of this model; returns the
-        sums of their ``[4, N]`` statistics over the last 100 updates."""
+    def run_session(self, session: TrainingSession,
+                    on_chunk: Callable[[int, int], None] | None = None) -> torch.Tensor:
+        """The updates of a session for all agents of this model, in this process (what
+        :meth:`train` runs after packing the replay rows, and each process shard runs);
+        returns the sums of their ``[4, N]`` statistics over the last 100 updates."""
         bs, updates, chunk = self.cfg.batch_size, session.updates, session.chunk
         n_demo = (bs * session.share).astype(np.int64)
         n_own = (bs * (1.0 - session.share)).astype(np.int64)
@@ -694,13 +603,13 @@ class DiscreteSAC:
         :meth:`ReplayBuffer.packed`) whose rows weigh ``weight: [N, B]``; returns the agents'
         critic loss, actor loss, alpha and entropy ``[4, N]``.
 
-        The gradients are written out by hand (:func:`_backward`), which lets one forward pass
-        serve every use: the actor runs once over the columns ``[s | s']``, and the twin
-        critics on s and the target twins on s' (and the n-step end state) run as one stacked
-        network of ``(2 + 2k) N`` rows; the backward passes then cover only the rows and
-        columns that carry a gradient (critics on s, actor on s). The agents' groups
-        (:attr:`_parts`) are computed one after another; the optimiser steps then update all
-        agents at once.
+        The gradients are written out by hand (:func:`~simstudy.networks.backward_pass`),
+        which lets one forward pass serve every use: the actor runs once over the columns
+        ``[s | s']``, and the twin critics on s and the target twins on s' (and the n-step end
+        state) run as one stacked network of ``(2 + 2k) N`` rows; the backward passes then
+        cover only the rows and columns that carry a gradient (critics on s, actor on s). The
+        agents' groups (:attr:`_parts`) are computed one after another; the optimiser steps then
+        update all agents at once.
         """
         if any(p.grad is None for p in self._all_parameters()):
             for p in self._all_parameters():  # biases: the padding rows keep a zero gradient
@@ -709,20 +618,20 @@ class DiscreteSAC:
         parts = [(lo, hi, b[lo:hi], weight[lo:hi]) for lo, hi in self._parts]
         if self.cfg.update_order == "joint":
             stats = [self._actor_part(self._critic_part(*part)) for part in parts]
-            _adam_step(self.critic_opt)
+            fused_adam_step(self.critic_opt)
         else:  # cleanrl: critics first, actor on the updated critics
-            ctxs = [self._critic_part(*part) for part in parts]
-            _adam_step(self.critic_opt)
-            stats = [self._actor_part(ctx, self._new_q(ctx)) for ctx in ctxs]
-        _adam_step(self.actor_opt)
-        _adam_step(self.alpha_opt)
+            passes = [self._critic_part(*part) for part in parts]
+            fused_adam_step(self.critic_opt)
+            stats = [self._actor_part(c, self._new_q(c)) for c in passes]
+        fused_adam_step(self.actor_opt)
+        fused_adam_step(self.alpha_opt)
         # target critics follow by Polyak averaging after every update
         torch._foreach_lerp_(self.target.parameters(), self.critic.parameters(), self.cfg.tau)
         return torch.cat(stats, 1).to(torch.float64)
 
     @torch.no_grad()
     def _critic_part(self, lo: int, hi: int, b: torch.Tensor,
-                     weight: torch.Tensor) -> dict[str, Any]:
+                     weight: torch.Tensor) -> _CriticPass:
         """Forward passes and the critic gradients of agents ``lo .. hi - 1`` (written into
         the critics' ``.grad``); returns what the actor's part needs."""
         cfg, n, act = self.cfg, hi - lo, self.cfg.activation
@@ -744,10 +653,10 @@ class DiscreteSAC:
         torch._foreach_copy_(ws.destinations, [*ws.sources, obs, next_obs, obs, obs,
                                                *(v for v in value_obs for _ in range(2))])
         # (every layer's input is a buffer of the workspace: ws.actor_x, ws.critic_x)
-        _, logits = _forward(ws.actor, ws.actor_in, act, ws.actor_out)
+        _, logits = forward_pass(ws.actor, ws.actor_in, act, ws.actor_out)
         logp_all = torch.log_softmax(logits, 1)
         p_all = logp_all.exp()
-        _, out = _forward(ws.critic, ws.critic_in, act, ws.critic_out)
+        _, out = forward_pass(ws.critic, ws.critic_in, act, ws.critic_out)
         q_all = self._dueling(out, ws.q)
         q = q_all[: 2 * n]  # the twin critics on s
         # rows of the action one-hot and of d loss / d (head output) per unit d loss / d Q(s, a)
@@ -765,7 +674,7 @@ class DiscreteSAC:
             # the actor's pass on s_n is a GEMM of its own: a float64 GEMM's columns can round
             # differently with the matrix's width (seen on AMD EPYC), and the agents without
             # n-step losses must compute what they compute alone
-            logp_n = torch.log_softmax(_forward(ws.actor, end_obs, act)[1], 1)
+            logp_n = torch.log_softmax(forward_pass(ws.actor, end_obs, act)[1], 1)
             y_n = ret + discount * (1.0 - end_done) * self._soft_value(
                 logp_n.exp(), logp_n, q_all[4 * n :], alpha)
             td_n = q_a - y_n
@@ -783,7 +692,7 @@ class DiscreteSAC:
             ties = (q_m == best).to(q.dtype)  # amax's gradient is shared among equal maxima
             g_margin = per_row[:, None] * (ties / ties.sum(2, keepdim=True) - onehot)
             g_out = g_out + self._head_gradient(g_margin.reshape(2 * n, a, bs))
-        grads = _backward(ws.critic_rows, ws.critic_x, g_out, act, ws.scratch["critic"])
+        grads = backward_pass(ws.critic_rows, ws.critic_x, g_out, act, ws.scratch["critic"])
         if cfg.dueling:  # the advantage head, then the value head
             grads = [*grads[:4], grads[4][:, :a], grads[5][:, :a], grads[4][:, a:],
                      grads[5][:, a:]]
@@ -798,42 +707,42 @@ class DiscreteSAC:
         if (lo, hi) != (0, self.n):  # critic 1's rows and critic 2's go to separate places
             grads = [piece for g in grads for piece in (g[:n], g[n:])]
         torch._foreach_copy_(ws.critic_grads, grads)
-        return {"lo": lo, "hi": hi, "ws": ws, "weight": weight, "alpha": alpha, "q": q,
-                "p": p_all[:, :, :bs], "logp": logp_all[:, :, :bs],
-                "critic_loss": critic_loss[0] + critic_loss[1]}
+        return _CriticPass(lo, hi, ws, weight, alpha, q, p_all[:, :, :bs], logp_all[:, :, :bs],
+                           critic_loss[0] + critic_loss[1])
 
     @torch.no_grad()
-    def _new_q(self, ctx: dict[str, Any]) -> torch.Tensor:
+    def _new_q(self, critics: _CriticPass) -> torch.Tensor:
         """The twin critics' values on s after the critics' step (sequential order)."""
-        ws, rows = ctx["ws"], 2 * (ctx["hi"] - ctx["lo"])
+        ws, rows = critics.workspace, 2 * (critics.hi - critics.lo)
         torch._foreach_copy_(ws.destinations[: ws.critic_copies],
                              ws.sources[: ws.critic_copies])
-        return self._dueling(_forward([(w[:rows], b[:rows]) for w, b in ws.critic],
-                                      ws.critic_in[:rows], self.cfg.activation)[1])
+        return self._dueling(forward_pass([(w[:rows], b[:rows]) for w, b in ws.critic],
+                                          ws.critic_in[:rows], self.cfg.activation)[1])
 
     @torch.no_grad()
-    def _actor_part(self, ctx: dict[str, Any], q: torch.Tensor | None = None) -> torch.Tensor:
-        """Actor and temperature gradients of the agents of ``ctx`` (written into ``.grad``),
-        with Q held fixed (the original's gradient); returns their ``[4, n]`` statistics."""
-        lo, hi, weight, alpha = ctx["lo"], ctx["hi"], ctx["weight"], ctx["alpha"]
-        q = ctx["q"] if q is None else q
+    def _actor_part(self, critics: _CriticPass, q: torch.Tensor | None = None) -> torch.Tensor:
+        """Actor and temperature gradients of the agents of ``critics`` (written into
+        ``.grad``), with Q (default: ``critics.q``) held fixed (the original's gradient);
+        returns their ``[4, n]`` statistics."""
+        lo, hi, weight, alpha = critics.lo, critics.hi, critics.weight, critics.alpha
+        q = critics.q if q is None else q
         n = hi - lo
         # ACTOR training
-        p, logp = ctx["p"], ctx["logp"]
+        p, logp = critics.p, critics.logp
         f = alpha * logp - torch.min(q[:n], q[n:])
         pf = p * f
         pf_sum = pf.sum(1, keepdim=True)
         # d/dz of sum_a pi_a (alpha log pi_a - Q_a) through the softmax: pi (f - E_pi f)
         g_logits = weight[:, None] * (pf - p * pf_sum)
-        ws = ctx["ws"]
-        actor_grads = _backward(ws.actor, ws.actor_x, g_logits, self.cfg.activation,
-                                ws.scratch["actor"])
+        ws = critics.workspace
+        actor_grads = backward_pass(ws.actor, ws.actor_x, g_logits, self.cfg.activation,
+                                    ws.scratch["actor"])
         entropy = (-(p * logp).sum(1) * weight).sum(-1)  # [n], mean over the drawn rows
         # TEMPERATURE training: d/d log_alpha of -log_alpha (H_target - H)
         torch._foreach_copy_(ws.actor_grads, [*actor_grads,
                                               (entropy - self.target_entropy[lo:hi])[:, None]])
         actor_loss = (pf_sum[:, 0] * weight).sum(-1)  # [n]
-        return torch.stack([ctx["critic_loss"], actor_loss, alpha[:, 0, 0], entropy])
+        return torch.stack([critics.critic_loss, actor_loss, alpha[:, 0, 0], entropy])
 
     def _workspace(self, lo: int, hi: int, k: int, bs: int) -> _Workspace:
         """The :class:`_Workspace` of agents ``lo .. hi - 1`` with ``k`` target passes on
@@ -895,135 +804,17 @@ class DiscreteSAC:
         for r, s in zip(self.rngs, state["rngs"], strict=True):
             r.bit_generator.state = s
 
+    def trained_tensors(self) -> list[tuple[list[torch.Tensor], bool]]:
+        """Every tensor that training changes, network by network (actor, critics, targets,
+        the padded log alpha), each with whether it is twin-stacked ``[2N, ...]``: what a
+        process shard carries (:mod:`simstudy.sharding`)."""
+        return [(self.actor.parameters(), False), (self.critic.parameters(), True),
+                (self.target.parameters(), True), ([self._alpha_param], False)]
 
-# ------------------------------------------------------------------ process shards
-# What a shard of agents carries to a worker process and back (simstudy.sharding runs them).
-def _twin_rows(lo: int, hi: int, n: int) -> np.ndarray:
-    return np.r_[lo:hi, n + lo : n + hi]
-
-
-def _networks(model: DiscreteSAC) -> list[tuple[list[torch.Tensor], bool]]:
-    """Every trained or averaged tensor of ``model`` with whether it is twin-stacked."""
-    return [(model.actor.parameters(), False), (model.critic.parameters(), True),
-            (model.target.parameters(), True), ([model._alpha_param], False)]
-
-
-def _optimisers(model: DiscreteSAC) -> list[tuple[torch.optim.Optimizer, bool]]:
-    return [(model.actor_opt, False), (model.critic_opt, True), (model.alpha_opt, False)]
-
-
-def _denormals_flushed() -> bool:
-    """Whether this thread flushes denormal numbers to zero (``torch.set_flush_denormal``),
-    which the workers must copy: it changes results."""
-    return bool((torch.tensor([1e-310], dtype=torch.float64) * 1.0).item() == 0.0)
-
-
-def _payload(model: DiscreteSAC, lo: int, hi: int, session: _Session) -> dict[str, Any]:
-    """Everything shard ``lo .. hi - 1`` needs to train, as NumPy arrays (plain pickles)."""
-    n = model.n
-    rows = {False: np.arange(lo, hi), True: _twin_rows(lo, hi, n)}
-    opts: list[dict[str, Any] | None] = []
-    for opt, twins in _optimisers(model):
-        params = opt.param_groups[0]["params"]
-        if not opt.state:
-            opts.append(None)
-            continue
-        states = [opt.state[p] for p in params]
-        opts.append({"step": states[0]["step"].cpu().numpy(),
-                     "moments": [(s["exp_avg"][rows[twins]].cpu().numpy(),
-                                  s["exp_avg_sq"][rows[twins]].cpu().numpy())
-                                 for s in states]})
-    losses = model.losses
-    return {
-        "config": model.cfg,
-        "target_entropy": model.target_entropy[lo:hi].cpu().numpy(),
-        "losses": (losses.margin_weight[lo:hi], losses.nstep_weight[lo:hi],
-                   losses.l2_weight[lo:hi], losses.margin, losses.nstep),
-        "tensors": [[t.detach()[rows[twins]].cpu().numpy() for t in tensors]
-                    for tensors, twins in _networks(model)],
-        "optimisers": opts,
-        "rngs": [model.rngs[i].bit_generator.state for i in range(lo, hi)],
-        "session": (session.data[lo:hi].numpy(), session.m_own, session.sizes[lo:hi],
-                    session.demo_sizes[lo:hi], session.share[lo:hi], session.updates,
-                    session.chunk),
-        "flush_denormal": _denormals_flushed(),
-    }
-
-
-def _train_shard(payload: dict[str, Any],
-                 on_chunk: Callable[[int, int], None] | None = None) -> dict[str, Any]:
-    """Train one shard as a model of its own agents; returns its new tensors, optimiser
-    states, generator states and statistics (the worker processes' entry point)."""
-    torch.set_flush_denormal(payload["flush_denormal"])  # the caller's setting (no-op there)
-    m = len(payload["rngs"])
-    model = DiscreteSAC(m, payload["config"], [np.random.default_rng(0) for _ in range(m)],
-                        payload["target_entropy"])
-    margin_w, nstep_w, l2_w, margin, nstep = payload["losses"]
-    model.losses = DQfDLosses(margin_w, nstep_w, l2_w, margin=margin, nstep=nstep)
-    with torch.no_grad():
-        for (tensors, _), arrays in zip(_networks(model), payload["tensors"], strict=True):
-            for t, a in zip(tensors, arrays, strict=True):
-                t.copy_(torch.from_numpy(a))
-    for (opt, _), saved in zip(_optimisers(model), payload["optimisers"], strict=True):
-        if saved is None:
-            continue
-        for p, (avg, avg_sq) in zip(opt.param_groups[0]["params"], saved["moments"],
-                                    strict=True):
-            opt.state[p] = {"step": torch.from_numpy(saved["step"].copy()),
-                            "exp_avg": torch.from_numpy(avg),
-                            "exp_avg_sq": torch.from_numpy(avg_sq)}
-    for r, state in zip(model.rngs, payload["rngs"], strict=True):
-        r.bit_generator.state = state
-    data, m_own, sizes, demo_sizes, share, updates, chunk = payload["session"]
-    sums = model._run(_Session(torch.from_numpy(data), m_own, sizes, demo_sizes, share,
-                               updates, chunk), on_chunk)
-    out_opts = []
-    for opt, _ in _optimisers(model):
-        states = [opt.state[p] for p in opt.param_groups[0]["params"]]
-        out_opts.append({"step": states[0]["step"].numpy(),
-                         "moments": [(s["exp_avg"].numpy(), s["exp_avg_sq"].numpy())
-                                     for s in states]})
-    return {"tensors": [[t.detach().numpy() for t in tensors] for tensors, _ in _networks(model)],
-            "optimisers": out_opts, "rngs": [r.bit_generator.state for r in model.rngs],
-            "sums": sums.numpy()}
-
-
-@torch.no_grad()
-def _absorb(model: DiscreteSAC, lo: int, hi: int, result: dict[str, Any]) -> None:
-    """Write a trained shard back into the rows ``lo .. hi - 1`` of ``model``."""
-    n = model.n
-    rows = {False: torch.arange(lo, hi), True: torch.from_numpy(_twin_rows(lo, hi, n))}
-    for (tensors, twins), arrays in zip(_networks(model), result["tensors"], strict=True):
-        for t, a in zip(tensors, arrays, strict=True):
-            t[rows[twins]] = torch.from_numpy(a).to(t.device)
-    for (opt, twins), saved in zip(_optimisers(model), result["optimisers"], strict=True):
-        params = opt.param_groups[0]["params"]
-        for p, (avg, avg_sq) in zip(params, saved["moments"], strict=True):
-            if p not in opt.state:  # the session was the model's first
-                opt.state[p] = {"step": torch.zeros((), dtype=torch.from_numpy(
-                                    saved["step"]).dtype),
-                                "exp_avg": torch.zeros_like(p, memory_format=torch.preserve_format),
-                                "exp_avg_sq": torch.zeros_like(p,
-                                                               memory_format=torch.preserve_format)}
-            state = opt.state[p]
-            state["step"].copy_(torch.from_numpy(saved["step"]))
-            state["exp_avg"][rows[twins]] = torch.from_numpy(avg).to(p.device)
-            state["exp_avg_sq"][rows[twins]] = torch.from_numpy(avg_sq).to(p.device)
-    for i, state in zip(range(lo, hi), result["rngs"], strict=True):
-        model.rngs[i].bit_generator.state = state
-
-
-def _train_sharded(model: DiscreteSAC, bounds: list[tuple[int, int]], session: _Session,
-                   on_chunk: Callable[[int, int], None] | None = None) -> torch.Tensor:
-    """One session of ``model`` with its agents split into the shards ``bounds``: shard 0 in
-    this process (which reports the progress), the others in worker processes
-    (:func:`simstudy.sharding.run_shards`); returns the ``[4, N]`` statistic sums of
-    :meth:`DiscreteSAC._run`."""
-    payloads = [_payload(model, lo, hi, session) for lo, hi in bounds]
-    results = run_shards(_train_shard, payloads, on_chunk)
-    for (lo, hi), result in zip(bounds, results, strict=True):
-        _absorb(model, lo, hi, result)
-    return torch.from_numpy(np.concatenate([r["sums"] for r in results], 1)).to(model.device)
+    def optimisers(self) -> list[tuple[torch.optim.Optimizer, bool]]:
+        """The actor's, the critics' and the temperature's optimisers, each with whether its
+        parameters are twin-stacked."""
+        return [(self.actor_opt, False), (self.critic_opt, True), (self.alpha_opt, False)]
 
 
 def _interleave_twins(rngs: list[np.random.Generator]) -> list[np.random.Generator]:

@@ -1,4 +1,5 @@
-"""Discrete SAC: batched N agents equal N separate agents bit for bit in float64."""
+"""Discrete SAC: batched N agents equal N separate agents bit for bit in float64, and the fast
+update equals the autograd reference (:mod:`simstudy.sac_reference`)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,8 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
-from simstudy.sac import DiscreteSAC, SACConfig  # noqa: E402
+from simstudy.sac import DiscreteSAC, DQfDLosses, SACConfig  # noqa: E402
+from simstudy.sac_reference import reference_update  # noqa: E402
 
 
 def _fill(agent: DiscreteSAC, agents: np.ndarray, seed: int, n_rows: int) -> None:
@@ -71,73 +73,19 @@ def test_sample_actions_follow_probabilities():
     np.testing.assert_allclose(freq, p, atol=0.03)
 
 
-def _autograd_losses(model: DiscreteSAC, b, weight):
-    """The losses of one joint update with torch's autograd, written as cleanrl would (the
-    reference for the hand-written gradients of ``DiscreteSAC._update``)."""
-    from simstudy.sac import _linear
-
-    act = torch.relu if model.cfg.activation == "relu" else torch.tanh
-    n, d, gamma = model.n, model.cfg.obs_dim, model.cfg.gamma
-
-    def policy(x):
-        for layer in model.actor.layers[:-1]:
-            x = act(_linear(x, layer))
-        logp = torch.log_softmax(_linear(x, model.actor.layers[-1]), 1)
-        return logp.exp(), logp
-
-    def q(net, x):
-        x = torch.cat([x, x])
-        x = act(_linear(act(_linear(x, net.layers[0])), net.layers[1]))
-        adv = _linear(x, net.layers[2])
-        out = _linear(x, net.layers[3]) + adv - adv.mean(1, keepdim=True) if model.cfg.dueling \
-            else adv
-        return out[:n], out[n:]
-
-    def soft_value(x, alpha):
-        p, logp = policy(x)
-        q1, q2 = q(model.target, x)
-        return (p * (torch.min(q1, q2) - alpha * logp)).sum(1)
-
-    obs, action, reward = b[:, :d], b[:, d].long(), b[:, d + 1]
-    next_obs, done, is_demo = b[:, d + 2 : 2 * d + 2], b[:, 2 * d + 2], b[:, 2 * d + 3]
-    c = 2 * d + 4
-    ret, end_obs, end_done, discount = b[:, c], b[:, c + 1 : c + 1 + d], b[:, c + 1 + d], \
-        b[:, c + 2 + d]
-    alpha = model.log_alpha.detach().exp()[:, None, None]
-    lam_margin, lam_n, lam_l2 = (torch.as_tensor(getattr(model.losses, k)) for k in
-                                 ("margin_weight", "nstep_weight", "l2_weight"))
-    with torch.no_grad():
-        y = reward + gamma * (1 - done) * soft_value(next_obs, alpha)
-        y_n = ret + discount * (1 - end_done) * soft_value(end_obs, alpha)
-    q1, q2 = q(model.critic, obs)
-    a = action[:, None]
-    q1_a, q2_a = q1.gather(1, a)[:, 0], q2.gather(1, a)[:, 0]
-    critic = (((q1_a - y) ** 2 + (q2_a - y) ** 2) * weight).sum(-1)
-    critic = critic + lam_n * (((q1_a - y_n) ** 2 + (q2_a - y_n) ** 2) * weight).sum(-1)
-    demo_w = is_demo * (weight > 0)
-    margin = torch.full_like(q1, model.losses.margin).scatter_(1, a, 0.0)
-    j_e = (q1 + margin).amax(1) - q1_a + (q2 + margin).amax(1) - q2_a
-    critic = critic + lam_margin * (j_e * demo_w).sum(-1) / demo_w.sum(-1).clamp(min=1)
-    sq = sum((w ** 2).sum((1, 2)) for w, _ in model.critic.layers)
-    critic = critic + lam_l2 * (sq[:n] + sq[n:])
-    p, logp = policy(obs)
-    actor = ((p * (alpha * logp - torch.min(q1, q2).detach())).sum(1) * weight).sum(-1)
-    entropy = (-(p * logp).sum(1) * weight).sum(-1)
-    temperature = -(model.log_alpha * (model.target_entropy - entropy.detach()))
-    return critic.sum() + actor.sum() + temperature.sum()
-
-
+@pytest.mark.parametrize("order", ["joint", "sequential"])
 @pytest.mark.parametrize("activation", ["tanh", "relu"])
 @pytest.mark.parametrize("dueling", [True, False])
-def test_hand_written_gradients_equal_autograd(activation, dueling):
+def test_fast_update_equals_the_autograd_reference(order, activation, dueling):
     # DQfD's losses all on (agent 1 only: the others must get exactly the plain SAC gradient),
-    # demonstration rows, padding rows of weight 0 and a per-agent target entropy
-    cfg = SACConfig(dtype="float64", batch_size=32, activation=activation, dueling=dueling)
+    # demonstration rows, padding rows of weight 0 and a per-agent target entropy; the reference
+    # is simstudy.sac_reference (torch's autograd, torch.tanh), the fast path computes tanh as
+    # 2 sigmoid(2z) - 1 (3e-16 apart in float64)
+    cfg = SACConfig(dtype="float64", batch_size=32, activation=activation, dueling=dueling,
+                    update_order=order)
     rngs = [np.random.default_rng(s) for s in (31, 32, 33)]
     model = DiscreteSAC(3, cfg, rngs, np.array([0.4, 0.7, 1.0]))
     on = np.array([0.0, 1.0, 0.0])
-    from simstudy.sac import DQfDLosses
-
     model.losses = DQfDLosses(on * 0.5, on * 0.7, on * 1e-2, nstep=4)
     _fill(model, np.arange(3), 7, 60)
     model.train(20)  # away from the initial weights, with Adam state
@@ -151,8 +99,9 @@ def test_hand_written_gradients_equal_autograd(activation, dueling):
                       np.array([0.4, 0.7, 1.0]))
     ref.losses = model.losses
     ref.load_state(model.state())
-    _autograd_losses(ref, b, weight).backward()
-    model._update(b, weight)
+    actor_before = model.actor.parameters()[0].detach().clone()
+    ref_stats = reference_update(ref, b, weight)
+    stats = model._update(b, weight)
     for name in ("actor", "critic"):
         for mine, theirs in zip(getattr(model, name).parameters(),
                                 getattr(ref, name).parameters(), strict=True):
@@ -161,6 +110,16 @@ def test_hand_written_gradients_equal_autograd(activation, dueling):
     np.testing.assert_allclose(model._alpha_param.grad[:, 0].numpy(),
                                ref._alpha_param.grad[:, 0].numpy(), rtol=1e-12)
     assert np.abs(model.critic.parameters()[0].grad.numpy()).max() > 1e-3  # not all zero
+    # the steps that follow: Adam on every parameter, Polyak on the targets
+    for name in ("actor", "critic", "target"):
+        for mine, theirs in zip(getattr(model, name).parameters(),
+                                getattr(ref, name).parameters(), strict=True):
+            np.testing.assert_allclose(mine.detach().numpy(), theirs.detach().numpy(),
+                                       rtol=1e-9, atol=1e-13)
+    np.testing.assert_allclose(model.log_alpha.detach().numpy(), ref.log_alpha.detach().numpy(),
+                               rtol=1e-12)
+    np.testing.assert_allclose(stats.numpy(), ref_stats.numpy(), rtol=1e-9)
+    assert not torch.equal(actor_before, model.actor.parameters()[0])  # the update stepped
 
 
 @pytest.mark.gpu
@@ -218,7 +177,6 @@ def test_groups_give_the_same_bits(order, dtype, monkeypatch):
     # with one torch thread per kernel the results are the bits of
     # a single group
     from simstudy import sac
-    from simstudy.sac import DQfDLosses
 
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
@@ -249,85 +207,6 @@ def test_groups_give_the_same_bits(order, dtype, monkeypatch):
             np.testing.assert_array_equal(s1.entropy, stats.entropy)
     finally:
         torch.set_num_threads(threads)
-
-
-@pytest.mark.parametrize(("dtype", "atol"), [(torch.float32, 2e-7), (torch.float64, 4e-16)])
-def test_hidden_layer_tanh_is_torch_tanh_within_its_stated_error(dtype, atol):
-    # the update's tanh is 2 sigmoid(2 z) - 1 with 2 z from the GEMM's alpha and beta;
-    # relu is exact
-    from simstudy.sac import _hidden
-
-    gen = torch.Generator().manual_seed(3)
-    w = torch.randn(5, 32, 32, generator=gen, dtype=dtype) * 0.6
-    b = torch.randn(5, 32, 1, generator=gen, dtype=dtype)
-    x = torch.rand(5, 32, 64, generator=gen, dtype=dtype) * 2 - 1
-    z = torch.baddbmm(b, w, x)
-    assert z.abs().max() > 4 and (z.abs() < 1e-2).any()  # saturated and near-zero values
-    out = torch.empty_like(z)
-    h = _hidden(x, (w, b), "tanh", out)
-    assert h is out
-    assert (h - torch.tanh(z)).abs().max() <= atol
-    assert (h.abs() <= 1).all()
-    assert torch.equal(_hidden(x, (w, b), "relu"), torch.relu(z))
-
-
-@pytest.mark.parametrize("activation", ["tanh", "relu"])
-def test_hand_written_backward_equals_autograd_through_the_same_forward(activation):
-    # _forward / _backward of a batched 4-32-32-3 MLP, with and without the scratch buffers,
-    # against autograd through the same forward written with torch's own ops
-    from simstudy.sac import _backward, _forward
-
-    gen = torch.Generator().manual_seed(4)
-    sizes = [(32, 4), (32, 32), (3, 32)]
-    layers = [(torch.randn(6, o, i, generator=gen, dtype=torch.float64) * 0.4,
-               torch.randn(6, o, 1, generator=gen, dtype=torch.float64) * 0.1)
-              for o, i in sizes]
-    x = torch.randn(6, 4, 40, generator=gen, dtype=torch.float64)
-    g = torch.randn(6, 3, 40, generator=gen, dtype=torch.float64)
-    out = [torch.empty(6, 32, 40, dtype=torch.float64) for _ in range(2)] + [
-        torch.empty(6, 3, 40, dtype=torch.float64)]
-    scratch = (torch.empty(6, 32, 40, dtype=torch.float64),
-               torch.empty(6, 32, 40, dtype=torch.float64))
-    xs, y = _forward(layers, x, activation, out)
-    grads = _backward(layers, xs, g, activation, scratch)
-    xs_fresh, y_fresh = _forward(layers, x, activation)
-    fresh = _backward(layers, xs_fresh, g, activation)
-    assert torch.equal(y, y_fresh)
-    assert all(torch.equal(a, b) for a, b in zip(grads, fresh, strict=True))
-    params = [t.clone().requires_grad_(True) for layer in layers for t in layer]
-    h = x
-    for k in range(2):  # tanh(z) = 2 sigmoid(2 z) - 1, the GEMM giving 2 z
-        if activation == "tanh":
-            u = torch.baddbmm(params[2 * k + 1], params[2 * k], h, beta=2.0, alpha=2.0)
-            h = torch.sigmoid(u) * 2.0 - 1.0
-        else:
-            h = torch.relu(torch.baddbmm(params[2 * k + 1], params[2 * k], h))
-    h = torch.baddbmm(params[5], params[4], h)
-    assert torch.equal(h.detach(), y)
-    (h * g).sum().backward()
-    for mine, param in zip(grads, params, strict=True):
-        torch.testing.assert_close(mine, param.grad, rtol=1e-12, atol=1e-13)
-    assert all(p.grad.abs().max() > 1e-3 for p in params)
-
-
-def test_adam_step_equals_torch_adam_step():
-    from simstudy.sac import _adam_step
-
-    gen = torch.Generator().manual_seed(5)
-    mine = [torch.randn(7, 32, 4, generator=gen, requires_grad=True) for _ in range(3)]
-    theirs = [t.detach().clone().requires_grad_(True) for t in mine]
-    opts = [torch.optim.Adam(p, lr=3e-4, eps=1e-4, fused=True) for p in (mine, theirs)]
-    for _ in range(6):
-        grads = [torch.randn(7, 32, 4, generator=gen) for _ in range(3)]
-        for a, b, g in zip(mine, theirs, grads, strict=True):
-            a.grad, b.grad = g.clone(), g.clone()
-        _adam_step(opts[0])
-        opts[1].step()
-    for a, b in zip(mine, theirs, strict=True):
-        assert torch.equal(a, b)
-        for key in ("step", "exp_avg", "exp_avg_sq"):
-            assert torch.equal(opts[0].state[a][key], opts[1].state[b][key]), key
-    assert float(opts[0].state[mine[0]]["step"]) == 6.0
 
 
 def test_training_after_a_checkpoint_or_new_networks_uses_them():
