@@ -642,11 +642,8 @@ class DiscreteSAC:
         use_margin, use_nstep, use_l2 = self.losses.active
         alpha = self.log_alpha.detach()[lo:hi].exp()[:, None, None]  # [n, 1, 1]
         value_obs = [next_obs]
-        if use_nstep:  # n-step return, its end state, whether it ended the game, gamma^k
-            c = 2 * d + 4
-            ret, end_obs = b[:, c], b[:, c + 1 : c + 1 + d]
-            end_done, discount = b[:, c + 1 + d], b[:, c + 2 + d]
-            value_obs.append(end_obs)
+        if use_nstep:  # the n-step end state s_n (columns: ReplayBuffer.packed)
+            value_obs.append(b[:, 2 * d + 5 : 3 * d + 5])
         ws = self._workspace(lo, hi, len(value_obs), bs)
         # the stacked weights and inputs, in one call: [s | s'] for the actor; [s; s; s'; s'
         # (; s_n; s_n)] for the critics and target twins
@@ -671,39 +668,20 @@ class DiscreteSAC:
         g_qa = 2.0 * weight * td  # d critic_loss / d q_a
         critic_loss = (td ** 2 * weight).sum(-1)  # [2, n]: critic 1's, critic 2's
         if use_nstep:
-            # the actor's pass on s_n is a GEMM of its own: a float64 GEMM's columns can round
-            # differently with the matrix's width (seen on AMD EPYC), and the agents without
-            # n-step losses must compute what they compute alone
-            logp_n = torch.log_softmax(forward_pass(ws.actor, end_obs, act)[1], 1)
-            y_n = ret + discount * (1.0 - end_done) * self._soft_value(
-                logp_n.exp(), logp_n, q_all[4 * n :], alpha)
-            td_n = q_a - y_n
-            lam = self._weights("nstep_weight")[lo:hi]
-            critic_loss = critic_loss + lam * (td_n ** 2 * weight).sum(-1)
-            g_qa = g_qa + 2.0 * lam[:, None] * weight * td_n
+            loss_n, g_qa_n = self._nstep_loss(ws, b, q_a, q_all[4 * n :], weight, alpha, lo, hi)
+            critic_loss = critic_loss + loss_n
+            g_qa = g_qa + g_qa_n
         g_out = (g_qa[:, :, None] * head_grad).reshape(2 * n, -1, bs)
-        if use_margin:  # large-margin classification on the demonstration rows
-            demo_w = is_demo * (weight > 0)
-            per_row = (self._weights("margin_weight")[lo:hi, None] * demo_w
-                       / demo_w.sum(-1, keepdim=True).clamp(min=1.0))  # [n, B]
-            q_m = q.view(2, n, a, bs) + (1.0 - onehot) * self.losses.margin
-            best = q_m.amax(2, keepdim=True)
-            critic_loss = critic_loss + ((best[:, :, 0] - q_a) * per_row).sum(-1)
-            ties = (q_m == best).to(q.dtype)  # amax's gradient is shared among equal maxima
-            g_margin = per_row[:, None] * (ties / ties.sum(2, keepdim=True) - onehot)
-            g_out = g_out + self._head_gradient(g_margin.reshape(2 * n, a, bs))
+        if use_margin:
+            loss_m, g_out_m = self._margin_loss(q, q_a, onehot, is_demo, weight, lo, hi)
+            critic_loss = critic_loss + loss_m
+            g_out = g_out + g_out_m
         grads = backward_pass(ws.critic_rows, ws.critic_x, g_out, act, ws.scratch["critic"])
         if cfg.dueling:  # the advantage head, then the value head
             grads = [*grads[:4], grads[4][:, :a], grads[5][:, :a], grads[4][:, a:],
                      grads[5][:, a:]]
         if use_l2:
-            lam = self._weights("l2_weight")[lo:hi]
-            weights = [_twins(w.detach(), lo, hi, self.n) for w, _ in self.critic.layers]
-            sq = torch.stack([(w ** 2).sum((1, 2)) for w in weights]).sum(0)
-            critic_loss = critic_loss + lam * sq.view(2, n)
-            lam2 = 2.0 * lam.repeat(2)[:, None, None]
-            for g, w in zip(grads[::2], weights, strict=True):
-                g.add_(lam2 * w)
+            critic_loss = critic_loss + self._l2_loss(grads, lo, hi)
         if (lo, hi) != (0, self.n):  # critic 1's rows and critic 2's go to separate places
             grads = [piece for g in grads for piece in (g[:n], g[n:])]
         torch._foreach_copy_(ws.critic_grads, grads)
@@ -743,6 +721,53 @@ class DiscreteSAC:
                                               (entropy - self.target_entropy[lo:hi])[:, None]])
         actor_loss = (pf_sum[:, 0] * weight).sum(-1)  # [n]
         return torch.stack([critics.critic_loss, actor_loss, alpha[:, 0, 0], entropy])
+
+    # DQfD's extra critic losses (Hester et al. 2018), as terms of the twins' [2, n] losses
+    def _nstep_loss(self, ws: _Workspace, b: torch.Tensor, q_a: torch.Tensor,
+                    q_n_targ: torch.Tensor, weight: torch.Tensor, alpha: torch.Tensor, lo: int,
+                    hi: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """The n-step soft TD loss of agents ``lo .. hi - 1`` and its gradient by ``Q(s, a)``,
+        from the target twins' values ``q_n_targ`` at the n-step end state."""
+        d = self.cfg.obs_dim
+        c = 2 * d + 4  # n-step return, its end state, whether it ended the game, gamma^k
+        ret, end_obs = b[:, c], b[:, c + 1 : c + 1 + d]
+        end_done, discount = b[:, c + 1 + d], b[:, c + 2 + d]
+        # the actor's pass on s_n is a GEMM of its own: a float64 GEMM's columns can round
+        # differently with the matrix's width (seen on AMD EPYC), and the agents without
+        # n-step losses must compute what they compute alone
+        logp_n = torch.log_softmax(forward_pass(ws.actor, end_obs, self.cfg.activation)[1], 1)
+        y_n = ret + discount * (1.0 - end_done) * self._soft_value(
+            logp_n.exp(), logp_n, q_n_targ, alpha)
+        td_n = q_a - y_n
+        lam = self._weights("nstep_weight")[lo:hi]
+        return lam * (td_n ** 2 * weight).sum(-1), 2.0 * lam[:, None] * weight * td_n
+
+    def _margin_loss(self, q: torch.Tensor, q_a: torch.Tensor, onehot: torch.Tensor,
+                     is_demo: torch.Tensor, weight: torch.Tensor, lo: int,
+                     hi: int) -> tuple[torch.Tensor, torch.Tensor]:
+        """The large-margin classification loss on the demonstration rows and its gradient by
+        the critic head's output."""
+        n, a, bs = hi - lo, self.cfg.n_actions, q.shape[2]
+        demo_w = is_demo * (weight > 0)
+        per_row = (self._weights("margin_weight")[lo:hi, None] * demo_w
+                   / demo_w.sum(-1, keepdim=True).clamp(min=1.0))  # [n, B]
+        q_m = q.view(2, n, a, bs) + (1.0 - onehot) * self.losses.margin
+        best = q_m.amax(2, keepdim=True)
+        loss = ((best[:, :, 0] - q_a) * per_row).sum(-1)
+        ties = (q_m == best).to(q.dtype)  # amax's gradient is shared among equal maxima
+        g_margin = per_row[:, None] * (ties / ties.sum(2, keepdim=True) - onehot)
+        return loss, self._head_gradient(g_margin.reshape(2 * n, a, bs))
+
+    def _l2_loss(self, grads: list[torch.Tensor], lo: int, hi: int) -> torch.Tensor:
+        """The L2 loss of the critics' weights; adds its gradient to the weights' ``grads``."""
+        n = hi - lo
+        lam = self._weights("l2_weight")[lo:hi]
+        weights = [_twins(w.detach(), lo, hi, self.n) for w, _ in self.critic.layers]
+        sq = torch.stack([(w ** 2).sum((1, 2)) for w in weights]).sum(0)
+        lam2 = 2.0 * lam.repeat(2)[:, None, None]
+        for g, w in zip(grads[::2], weights, strict=True):
+            g.add_(lam2 * w)
+        return lam * sq.view(2, n)
 
     def _workspace(self, lo: int, hi: int, k: int, bs: int) -> _Workspace:
         """The :class:`_Workspace` of agents ``lo .. hi - 1`` with ``k`` target passes on
@@ -871,15 +896,8 @@ class ReplayBuffer:
         """Store one transition for each of ``agents``; ``end``: the game ended with it
         (default: ``done``)."""
         pos = self.cursor[agents]
-        need = int(pos.max()) + 1 if len(agents) else 0
-        if need > self.obs.shape[1]:
-            self._alloc(min(self.capacity, max(need, 2 * self.obs.shape[1])))
-        self.obs[agents, pos] = obs
-        self.action[agents, pos] = action
-        self.reward[agents, pos] = reward
-        self.next_obs[agents, pos] = next_obs
-        self.done[agents, pos] = done
-        self.end[agents, pos] = done if end is None else end
+        self._store(agents, pos, obs, action, reward, next_obs, done,
+                    done if end is None else end)
         self.sizes[agents] = np.minimum(self.sizes[agents] + 1, self.capacity)
         self.cursor[agents] = (pos + 1) % self.capacity
 
@@ -891,17 +909,24 @@ class ReplayBuffer:
         if k > self.capacity:
             raise ValueError(f"{k} transitions do not fit a buffer of {self.capacity}")
         pos = (self.cursor[agent] + np.arange(k)) % self.capacity
-        need = int(pos.max()) + 1 if k else 0
-        if need > self.obs.shape[1]:
-            self._alloc(min(self.capacity, max(need, 2 * self.obs.shape[1])))
-        self.obs[agent, pos] = obs
-        self.action[agent, pos] = action
-        self.reward[agent, pos] = reward
-        self.next_obs[agent, pos] = next_obs
-        self.done[agent, pos] = done
-        self.end[agent, pos] = end
+        self._store(agent, pos, obs, action, reward, next_obs, done, end)
         self.sizes[agent] = min(int(self.sizes[agent]) + k, self.capacity)
         self.cursor[agent] = (int(self.cursor[agent]) + k) % self.capacity
+
+    def _store(self, agents: np.ndarray | int, pos: np.ndarray, obs: np.ndarray,
+               action: np.ndarray, reward: np.ndarray, next_obs: np.ndarray, done: np.ndarray,
+               end: np.ndarray) -> None:
+        """Write transitions at the rows ``pos`` of ``agents`` (growing the arrays first if
+        needed)."""
+        need = int(pos.max()) + 1 if pos.size else 0
+        if need > self.obs.shape[1]:
+            self._alloc(min(self.capacity, max(need, 2 * self.obs.shape[1])))
+        self.obs[agents, pos] = obs
+        self.action[agents, pos] = action
+        self.reward[agents, pos] = reward
+        self.next_obs[agents, pos] = next_obs
+        self.done[agents, pos] = done
+        self.end[agents, pos] = end
 
     def packed(self, dtype: torch.dtype, gamma: float = 0.99, nstep: int = 0,
                demo: bool = False) -> torch.Tensor:
