@@ -79,7 +79,7 @@ import numpy as np
 import torch
 
 from simstudy.errors import SimStudyError
-from simstudy.networks import StackedMLP, mlp, q_values
+from simstudy.networks import StackedMLP, draw_actions, mlp, q_values
 from simstudy.policy import Policy
 from simstudy.sac import ReplayBuffer, SACConfig
 
@@ -451,10 +451,7 @@ class AMACAgents:
         """Sample actions from the stochastic policy for ``agents`` (as DiscreteSAC's)."""
         full = np.zeros((self.n, self.sac.obs_dim))
         full[agents] = obs
-        probs = self.probabilities(full)[agents]
-        u = np.array([rngs[i].random() for i in agents])
-        cum = np.cumsum(probs, axis=1)
-        return np.minimum((u[:, None] >= cum).sum(axis=1), self.sac.n_actions - 1)
+        return draw_actions(self.probabilities(full)[agents], [rngs[i] for i in agents])
 
     def policy(self, agent: int, **meta: Any) -> Policy:
         """Agent ``agent``'s actor as a :class:`~simstudy.policy.Policy` (float64 copy);

@@ -24,7 +24,7 @@ from collections.abc import Callable
 import numpy as np
 import torch
 
-__all__ = ["PAD_ENTRIES", "Layer", "StackedMLP", "backward_pass", "forward_pass",
+__all__ = ["PAD_ENTRIES", "Layer", "StackedMLP", "backward_pass", "draw_actions", "forward_pass",
            "fused_adam_step", "hidden_layer", "linear", "mlp", "q_values"]
 
 Layer = tuple[torch.Tensor, torch.Tensor]
@@ -102,6 +102,14 @@ def q_values(layers: list[Layer], x: torch.Tensor, act: Activation,
     if not dueling:
         return adv
     return linear(h, layers[3]) + adv - adv.mean(1, keepdim=True)
+
+
+def draw_actions(probabilities: np.ndarray, rngs: list[np.random.Generator]) -> np.ndarray:
+    """One action per row of ``probabilities: [k, A]`` by inverse-CDF sampling, with one
+    uniform draw from each row's generator in ``rngs``."""
+    u = np.array([r.random() for r in rngs])
+    cum = np.cumsum(probabilities, axis=1)
+    return np.minimum((u[:, None] >= cum).sum(axis=1), probabilities.shape[1] - 1)
 
 
 # ------------------------------------------------------------------ hand-written passes

@@ -56,6 +56,7 @@ from simstudy.networks import (
     Layer,
     StackedMLP,
     backward_pass,
+    draw_actions,
     forward_pass,
     fused_adam_step,
     mlp,
@@ -463,10 +464,7 @@ class DiscreteSAC:
         """Sample actions from the stochastic policy for ``agents`` (test games included)."""
         full = np.zeros((self.n, self.cfg.obs_dim))
         full[agents] = obs
-        probs = self.probabilities(full)[agents]
-        u = np.array([rngs[i].random() for i in agents])
-        cum = np.cumsum(probs, axis=1)
-        return np.minimum((u[:, None] >= cum).sum(axis=1), self.cfg.n_actions - 1)
+        return draw_actions(self.probabilities(full)[agents], [rngs[i] for i in agents])
 
     def networks(self, agent: int) -> dict[str, np.ndarray]:
         """Agent ``agent``'s networks and temperature as arrays (actor, both twin critics,

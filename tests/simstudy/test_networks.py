@@ -14,6 +14,7 @@ from simstudy.networks import (  # noqa: E402
     PAD_ENTRIES,
     StackedMLP,
     backward_pass,
+    draw_actions,
     forward_pass,
     fused_adam_step,
     hidden_layer,
@@ -55,6 +56,17 @@ def test_mlp_and_q_values_are_the_layers_written_out():
     assert torch.equal(linear(x, net.layers[0]), torch.baddbmm(b0[:, :8], w0, x))
 
 
+
+def test_draw_actions_inverts_the_cumulative_probabilities():
+    # one uniform u from each row's generator; the action is the first a with u < P(A <= a)
+    probs = np.array([[0.2, 0.5, 0.3], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.1, 0.1, 0.8]])
+    u = [np.random.default_rng(s).random() for s in range(4)]
+    expected = [int(np.searchsorted(np.cumsum(p), x, side="right")) for p, x in zip(probs, u,
+                                                                                     strict=True)]
+    got = draw_actions(probs, [np.random.default_rng(s) for s in range(4)])
+    assert got.tolist() == expected
+    assert got.tolist() == [1, 2, 0, 0]  # u = 0.637, 0.512, 0.262, 0.086
+
 @pytest.mark.parametrize(("dtype", "atol"), [(torch.float32, 2e-7), (torch.float64, 4e-16)])
 def test_hidden_layer_tanh_is_torch_tanh_within_its_stated_error(dtype, atol):
     # the update's tanh is 2 sigmoid(2 z) - 1 with 2 z from the GEMM's alpha and beta;
@@ -74,7 +86,7 @@ def test_hidden_layer_tanh_is_torch_tanh_within_its_stated_error(dtype, atol):
 
 
 @pytest.mark.parametrize("activation", ["tanh", "relu"])
-def test_hand_written_backward_equals_autograd_through_the_sameforward_pass(activation):
+def test_hand_written_backward_equals_autograd_through_the_same_forward(activation):
     # forward_pass / backward_pass of a batched 4-32-32-3 MLP, with and without the scratch buffers,
     # against autograd through the same forward written with torch's own ops
     gen = torch.Generator().manual_seed(4)

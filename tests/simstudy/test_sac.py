@@ -10,6 +10,8 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from _sac_support import assert_same_training_state  # noqa: E402
+
 from simstudy.sac import DiscreteSAC, DQfDLosses, SACConfig  # noqa: E402
 from simstudy.sac_reference import reference_update  # noqa: E402
 
@@ -21,6 +23,14 @@ def _fill(agent: DiscreteSAC, agents: np.ndarray, seed: int, n_rows: int) -> Non
         obs = data.normal(size=(k, 4)) * 0.05
         agent.buffer.add(agents, obs, data.integers(0, 3, k), -np.ones(k),
                          obs + 0.01, (data.random(k) < 0.05).astype(float))
+
+
+def _filled_model(seeds) -> DiscreteSAC:
+    """Three float64 agents (batch 32) with 50 transitions each."""
+    model = DiscreteSAC(3, SACConfig(dtype="float64", batch_size=32),
+                        [np.random.default_rng(s) for s in seeds])
+    _fill(model, np.arange(3), 20, 50)
+    return model
 
 
 @pytest.mark.parametrize("activation", ["relu", "tanh"])
@@ -198,11 +208,7 @@ def test_groups_give_the_same_bits(order, dtype, monkeypatch):
             runs.append((model, stats))
         (first, s1), *others = runs
         for model, stats in others:
-            for name in ("actor", "critic", "target"):
-                for a, b in zip(getattr(first, name).parameters(),
-                                getattr(model, name).parameters(), strict=True):
-                    assert torch.equal(a.detach(), b.detach()), name
-            assert torch.equal(first.log_alpha.detach(), model.log_alpha.detach())
+            assert_same_training_state(first, model)
             np.testing.assert_array_equal(s1.critic_loss, stats.critic_loss)
             np.testing.assert_array_equal(s1.entropy, stats.entropy)
     finally:
@@ -213,54 +219,33 @@ def test_training_after_a_checkpoint_or_new_networks_uses_them():
     # the update keeps views of the parameters and gradients between updates: restoring a
     # state, replacing an agent's networks or dropping the gradients must still train exactly
     # what a fresh model given the same tensors trains
-    cfg = SACConfig(dtype="float64", batch_size=32)
-
-    def model(seeds):
-        m = DiscreteSAC(3, cfg, [np.random.default_rng(s) for s in seeds])
-        _fill(m, np.arange(3), 20, 50)
-        return m
-
-    source, reused = model((1, 2, 3)), model((4, 5, 6))
+    source, reused = _filled_model((1, 2, 3)), _filled_model((4, 5, 6))
     source.train(6)
     reused.train(4)  # its update's views now exist
     reused.load_state(source.state())
     reused.set_networks(1, source.networks(2))
     for p in reused._all_parameters():
         p.grad = None
-    fresh = model((7, 8, 9))
+    fresh = _filled_model((7, 8, 9))
     fresh.load_state(source.state())
     fresh.set_networks(1, source.networks(2))
     reused.train(5)
     fresh.train(5)
-    for name in ("actor", "critic", "target"):
-        for a, b in zip(getattr(reused, name).parameters(), getattr(fresh, name).parameters(),
-                        strict=True):
-            assert torch.equal(a.detach(), b.detach()), name
-    assert torch.equal(reused.log_alpha.detach(), fresh.log_alpha.detach())
+    assert_same_training_state(reused, fresh)
 
 
 def test_a_state_is_a_snapshot_that_training_does_not_change():
     # torch's Optimizer.load_state_dict keeps the moment tensors it is given: without copies,
     # two models restored from one state (or the model it came from) trained on each other's
     # Adam moments
-    cfg = SACConfig(dtype="float64", batch_size=32)
-
-    def model(seeds):
-        m = DiscreteSAC(3, cfg, [np.random.default_rng(s) for s in seeds])
-        _fill(m, np.arange(3), 20, 50)
-        return m
-
-    source = model((1, 2, 3))
+    source = _filled_model((1, 2, 3))
     source.train(6)
     state = source.state()
     source.train(2)
-    restored = [model((4, 5, 6)), model((7, 8, 9))]
+    restored = [_filled_model((4, 5, 6)), _filled_model((7, 8, 9))]
     for m in restored:
         m.load_state(state)
     for m in restored:
         m.train(2)
-    for name in ("actor", "critic", "target"):
-        for a, b, c in zip(*(getattr(m, name).parameters() for m in (source, *restored)),
-                           strict=True):
-            assert torch.equal(a.detach(), b.detach()) and torch.equal(b.detach(),
-                                                                       c.detach()), name
+    assert_same_training_state(source, restored[0])
+    assert_same_training_state(restored[0], restored[1])

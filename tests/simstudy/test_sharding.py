@@ -9,6 +9,8 @@ import pytest
 
 torch = pytest.importorskip("torch")
 
+from _sac_support import assert_same_training_state  # noqa: E402
+
 from simstudy.sac import DiscreteSAC, DQfDLosses, SACConfig  # noqa: E402
 from simstudy.sharding import shard_bounds, usable_cores  # noqa: E402
 
@@ -48,24 +50,6 @@ def _share(n: int) -> np.ndarray:
     return np.where(np.arange(n) % 3 == 0, 0.0, 0.5 - 0.1 * (np.arange(n) % 2))
 
 
-def _assert_same(a: DiscreteSAC, b: DiscreteSAC) -> None:
-    for name in ("actor", "critic", "target"):
-        for x, y in zip(getattr(a, name).parameters(), getattr(b, name).parameters(),
-                        strict=True):
-            assert torch.equal(x.detach(), y.detach()), name
-    assert torch.equal(a.log_alpha.detach(), b.log_alpha.detach())
-    for oa, ob in zip((a.actor_opt, a.critic_opt, a.alpha_opt),
-                      (b.actor_opt, b.critic_opt, b.alpha_opt), strict=True):
-        for pa, pb in zip(oa.param_groups[0]["params"], ob.param_groups[0]["params"],
-                          strict=True):
-            for key in ("step", "exp_avg", "exp_avg_sq"):
-                assert torch.equal(oa.state[pa][key], ob.state[pb][key]), key
-    for ra, rb in zip(a.rngs, b.rngs, strict=True):
-        assert ra.bit_generator.state == rb.bit_generator.state
-    obs = np.random.default_rng(5).normal(size=(a.n, 4)) * 0.05
-    np.testing.assert_array_equal(a.probabilities(obs), b.probabilities(obs))
-
-
 @pytest.mark.parametrize("order", ["joint", "sequential"])
 @pytest.mark.parametrize("dtype", ["float32", "float64"])
 def test_shards_give_the_bits_of_one_process(dtype, order):
@@ -81,7 +65,7 @@ def test_shards_give_the_bits_of_one_process(dtype, order):
         runs.append((model, (first, second, third)))
     (reference, ref_stats), *others = runs
     for model, stats in others:
-        _assert_same(reference, model)
+        assert_same_training_state(reference, model)
         for mine, theirs in zip(stats, ref_stats, strict=True):
             for field in ("critic_loss", "actor_loss", "alpha", "entropy"):
                 np.testing.assert_array_equal(getattr(mine, field), getattr(theirs, field))
@@ -103,7 +87,7 @@ def test_24_agents_in_two_shards_of_12():
                              obs + 0.01, (data.random(24) < 0.05).astype(float))
         model.train(30)
         models.append(model)
-    _assert_same(*models)
+    assert_same_training_state(*models)
 
 
 def test_shard_bounds():
