@@ -1,8 +1,10 @@
 """Discrete Soft Actor-Critic for N agents at once, as one batched model.
 
-Reads top to bottom like cleanrl's ``sac_atari.py``: the config, the networks, the replay buffer,
-then the update with ``# CRITIC training``, ``# ACTOR training`` and ``# TEMPERATURE training``.
-It is not a script: nothing runs at import, and :class:`DiscreteSAC` is called by the protocol.
+Reads top to bottom like cleanrl's ``sac_atari.py``: the config, the replay buffer, then the
+algorithm, :class:`DiscreteSAC` (its networks, acting, the training loop, and the update with
+``# CRITIC training``, ``# ACTOR training`` and ``# TEMPERATURE training``); last, the buffers
+that the fast update reuses. It is not a script: nothing runs at import, and :class:`DiscreteSAC`
+is called by the protocol.
 
 Batched model. Every layer holds the weights of all N agents (:mod:`simstudy.networks`); the
 loss is the *sum* of the agents' own mean losses, so each agent's gradient is exactly its own and
@@ -159,20 +161,132 @@ class SessionStats:
     entropy: np.ndarray
 
 
+# ------------------------------------------------------------------ replay buffer
+class ReplayBuffer:
+    """Per-agent uniform replay of (s, a, r, s', done), stored as NumPy arrays ``[N, M, ...]``.
+
+    Rows are kept in the order they were played; ``end`` marks the last transition of a game
+    (won or timed out), which n-step returns need.
+    """
+
+    def __init__(self, n_agents: int, obs_dim: int, capacity: int) -> None:
+        self.n = n_agents
+        self.obs_dim = obs_dim
+        self.capacity = capacity
+        self.sizes = np.zeros(n_agents, np.int64)
+        self.cursor = np.zeros(n_agents, np.int64)
+        self._alloc(256)
+
+    _ARRAYS: tuple[str, ...] = ("obs", "next_obs", "action", "reward", "done", "end")
+    obs: np.ndarray
+    next_obs: np.ndarray
+    action: np.ndarray
+    reward: np.ndarray
+    done: np.ndarray
+    end: np.ndarray
+
+    def _alloc(self, m: int) -> None:
+        """Room for ``m`` rows per agent in every array of ``_ARRAYS`` (states ``[N, m, d]``,
+        actions int64, everything else float64), keeping the rows already stored."""
+        n, d = self.n, self.obs_dim
+        for name in self._ARRAYS:
+            shape = (n, m, d) if name in ("obs", "next_obs") else (n, m)
+            new = np.zeros(shape, np.int64 if name == "action" else np.float64)
+            old = getattr(self, name, None)
+            if old is not None:
+                new[:, : old.shape[1]] = old
+            setattr(self, name, new)
+
+    def add(self, agents: np.ndarray, obs: np.ndarray, action: np.ndarray, reward: np.ndarray,
+            next_obs: np.ndarray, done: np.ndarray, end: np.ndarray | None = None) -> None:
+        """Store one transition for each of ``agents``; ``end``: the game ended with it
+        (default: ``done``)."""
+        pos = self.cursor[agents]
+        self._store(agents, pos, obs, action, reward, next_obs, done,
+                    done if end is None else end)
+        self.sizes[agents] = np.minimum(self.sizes[agents] + 1, self.capacity)
+        self.cursor[agents] = (pos + 1) % self.capacity
+
+    def extend(self, agent: int, obs: np.ndarray, action: np.ndarray, reward: np.ndarray,
+               next_obs: np.ndarray, done: np.ndarray, end: np.ndarray) -> None:
+        """Store ``k`` transitions of one agent in play order (what ``k`` calls of :meth:`add`
+        store), e.g. the expert's demonstrations."""
+        k = len(action)
+        if k > self.capacity:
+            raise ValueError(f"{k} transitions do not fit a buffer of {self.capacity}")
+        pos = (self.cursor[agent] + np.arange(k)) % self.capacity
+        self._store(agent, pos, obs, action, reward, next_obs, done, end)
+        self.sizes[agent] = min(int(self.sizes[agent]) + k, self.capacity)
+        self.cursor[agent] = (int(self.cursor[agent]) + k) % self.capacity
+
+    def _store(self, agents: np.ndarray | int, pos: np.ndarray, obs: np.ndarray,
+               action: np.ndarray, reward: np.ndarray, next_obs: np.ndarray, done: np.ndarray,
+               end: np.ndarray) -> None:
+        """Write transitions at the rows ``pos`` of ``agents`` (growing the arrays first if
+        needed)."""
+        need = int(pos.max()) + 1 if pos.size else 0
+        if need > self.obs.shape[1]:
+            self._alloc(min(self.capacity, max(need, 2 * self.obs.shape[1])))
+        self.obs[agents, pos] = obs
+        self.action[agents, pos] = action
+        self.reward[agents, pos] = reward
+        self.next_obs[agents, pos] = next_obs
+        self.done[agents, pos] = done
+        self.end[agents, pos] = end
+
+    def packed(self, dtype: torch.dtype, gamma: float = 0.99, nstep: int = 0,
+               demo: bool = False) -> torch.Tensor:
+        """All transitions as one tensor ``[N, M, width]``: s, a, r, s', done, a demonstration
+        flag (``demo``), and with ``nstep > 0`` the n-step return, its end state, whether that
+        ended the game, and ``gamma`` to the number of rewards summed."""
+        m = int(self.sizes.max())
+        parts = [self.obs[:, :m], self.action[:, :m, None], self.reward[:, :m, None],
+                 self.next_obs[:, :m], self.done[:, :m, None],
+                 np.full((self.n, m, 1), 1.0 if demo else 0.0)]
+        if nstep > 0:
+            parts += self._nstep(m, gamma, nstep)
+        return torch.as_tensor(np.concatenate(parts, axis=2), dtype=dtype)
+
+    def _nstep(self, m: int, gamma: float, nstep: int) -> list[np.ndarray]:
+        if np.any((self.sizes == self.capacity) & (self.cursor != 0)):
+            raise ValueError("n-step returns need the replay buffer in play order; it has "
+                             "wrapped around (raise buffer_size)")
+        t = np.arange(m)
+        ret = np.zeros((self.n, m))
+        end_obs = self.next_obs[:, :m].copy()
+        end_done = self.done[:, :m].copy()
+        discount = np.ones((self.n, m))
+        alive = np.ones((self.n, m), bool)
+        for k in range(nstep):
+            src = t + k
+            inside = (src[None, :] < self.sizes[:, None]) & alive
+            src = np.minimum(src, m - 1)
+            r = np.take_along_axis(self.reward[:, :m], np.broadcast_to(src, (self.n, m)), 1)
+            ret += np.where(inside, gamma ** k * r, 0.0)
+            rows = np.broadcast_to(src, (self.n, m))
+            end_obs = np.where(inside[..., None],
+                               np.take_along_axis(self.next_obs[:, :m], rows[..., None], 1),
+                               end_obs)
+            end_done = np.where(inside, np.take_along_axis(self.done[:, :m], rows, 1), end_done)
+            discount = np.where(inside, gamma ** (k + 1), discount)
+            alive = inside & (np.take_along_axis(self.end[:, :m], rows, 1) == 0)
+        return [ret[..., None], end_obs, end_done[..., None], discount[..., None]]
+
+    def state(self) -> dict[str, np.ndarray]:
+        return {k: getattr(self, k).copy() for k in (*self._ARRAYS, "sizes", "cursor")}
+
+    def load_state(self, state: dict[str, np.ndarray]) -> None:
+        for k, v in state.items():
+            setattr(self, k, np.array(v))
+
+
+# ------------------------------------------------------------------ the algorithm
 AUTO_SHARD_MIN_UPDATES = 2_000
 """``processes="auto"`` trains a session of fewer updates in one process (a worker process
 takes about 2 s to start; the thesis's sessions have 14,000 updates)."""
 
 _GROUP_BYTES = 3_300_000
 """largest stacked activation (critics and targets, one layer) of one group of agents, bytes"""
-
-
-def _twins(t: torch.Tensor, lo: int, hi: int, n: int) -> torch.Tensor:
-    """Rows of agents ``lo .. hi - 1`` of a twin-stacked ``[2N, ...]`` tensor: critic 1's,
-    then critic 2's."""
-    if (lo, hi) == (0, n):
-        return t
-    return torch.cat([t[lo:hi], t[n + lo : n + hi]])
 
 
 @dataclass(frozen=True)
@@ -190,148 +304,23 @@ class TrainingSession:
     share: np.ndarray
     """each agent's demonstration share"""
     updates: int
+    """gradient updates of the session"""
     chunk: int
+    """updates whose replay indices are drawn at a time"""
 
 
-def _grad_rows(params: list[torch.Tensor], widths: list[int], lo: int, hi: int, n: int,
-               twins: bool) -> list[torch.Tensor]:
-    """Where the gradients of agents ``lo .. hi - 1`` go: their rows of every parameter's
-    ``.grad``, its first ``widths[i]`` entries on axis 1 (a padded bias's padding keeps a zero
-    gradient); for twin-stacked ``[2N, ...]`` parameters critic 1's rows, then critic 2's
-    (one block when the group is every agent)."""
-    dst = []
-    for p, width in zip(params, widths, strict=True):
-        assert p.grad is not None
-        grad = p.grad[:, :width]
-        if not twins:
-            dst.append(grad[lo:hi])
-        elif (lo, hi) == (0, n):
-            dst.append(grad)
-        else:
-            dst += [grad[lo:hi], grad[n + lo : n + hi]]
-    return dst
+def _interleave_twins(rngs: list[np.random.Generator]) -> list[np.random.Generator]:
+    """Generators for the stacked twin critics: critic 1 of every agent, then critic 2.
 
-
-@dataclass(frozen=True)
-class _Workspace:
-    """The tensors one agent group's update reuses from update to update: the stacked inputs
-    and layers of its forward passes, and the copies that fill them (one
-    ``torch._foreach_copy_`` per update instead of a ``torch.cat`` per tensor)."""
-
-    actor: list[Layer]
-    """the group's actor layers (views of the parameters)"""
-    actor_in: torch.Tensor
-    """``[n, d, 2B]``: the states s, then s'"""
-    critic: list[Layer]
-    """the stacked critic pass of ``(2 + 2k) n`` rows: the twin critics, then ``k`` times the
-    target twins (on s', and the n-step end state); a dueling head is one layer of A + 1
-    outputs (the advantages, then the value)"""
-    critic_in: torch.Tensor
-    """``[(2 + 2k) n, d, B]``: s for the critics, s' (and s_n) for the target twins"""
-    destinations: list[torch.Tensor]
-    """what the update's copy fills: the critics' rows of :attr:`critic`, the targets' rows,
-    then :attr:`actor_in` (s, s') and :attr:`critic_in` (s, s, s', s' (, s_n, s_n))"""
-    sources: list[torch.Tensor]
-    """the weights copied into the first ``len(sources)`` destinations (views of the
-    parameters); the states follow from each batch"""
-    critic_copies: int
-    """the first destinations and sources that are the critics' (not the targets')"""
-    actor_out: list[torch.Tensor]
-    """the outputs of the actor's layers on ``[s | s']``"""
-    critic_out: list[torch.Tensor]
-    """the outputs of the layers of the stacked critic pass"""
-    q: torch.Tensor
-    """``[(2 + 2k) n, A, B]``: Q of the stacked critic pass (its output with dueling heads)"""
-    scratch: dict[str, tuple[torch.Tensor, torch.Tensor]]
-    """the backward passes' gradients at the hidden layers (``"critic"``: ``[2n, h, B]``,
-    ``"actor"``: ``[n, h, B]``)"""
-    critic_rows: list[Layer]
-    """the twin critics' rows of :attr:`critic` (the part with a gradient)"""
-    critic_x: list[torch.Tensor]
-    """the twin critics' rows of every layer's input in the stacked pass"""
-    actor_x: list[torch.Tensor]
-    """every actor layer's input on s (the part with a gradient)"""
-    critic_grads: list[torch.Tensor]
-    """where the group's critic gradients go: its rows of the critics' ``.grad`` (each
-    bias's first fan-out entries; critic 1's rows, then critic 2's, unless the group is
-    every agent)"""
-    actor_grads: list[torch.Tensor]
-    """where the group's actor and temperature gradients go: its rows of their ``.grad``"""
-
-    @classmethod
-    def of(cls, model: DiscreteSAC, lo: int, hi: int, k: int, bs: int) -> _Workspace:
-        n, cfg = hi - lo, model.cfg
-        h, d, a = cfg.hidden, cfg.obs_dim, cfg.n_actions
-        rows = (2 + 2 * k) * n
-
-        def new(*shape: int) -> torch.Tensor:
-            return torch.empty(shape, dtype=model.dtype, device=model.device)
-
-        outs = [(h, d), (h, h), (a + int(cfg.dueling), h)]
-        critic = [(new(rows, o, i), new(rows, o, 1)) for o, i in outs]
-        # (stacked layer, its output rows) of every parameter layer of a critic
-        places = [(0, slice(None)), (1, slice(None)), (2, slice(0, a)), (2, slice(a, a + 1))]
-        # (first row in a block of the stack, first parameter row, rows) of critic 1 and
-        # critic 2 of the group: one piece when the group is every agent
-        twins = ([(0, 0, 2 * n)] if (lo, hi) == (0, model.n) else
-                 [(0, lo, n), (n, model.n + lo, n)])
-        dst: list[torch.Tensor] = []
-        src: list[torch.Tensor] = []
-        for block, net in enumerate([model.critic] + [model.target] * k):
-            for first, start, count in twins:
-                to_rows = slice(2 * n * block + first, 2 * n * block + first + count)
-                from_rows = slice(start, start + count)
-                for (layer, out_rows), (w, b) in zip(places[: len(net.layers)], net.layers,
-                                                     strict=True):
-                    stacked_w, stacked_b = critic[layer]
-                    dst += [stacked_w[to_rows, out_rows], stacked_b[to_rows, out_rows]]
-                    src += [w.detach()[from_rows], b.detach()[from_rows, : w.shape[1]]]
-            if block == 0:
-                critic_copies = len(dst)
-        actor_in = new(n, d, 2 * bs)
-        critic_in = new(rows, d, bs)
-        dst += [actor_in[:, :, :bs], actor_in[:, :, bs:]]
-        dst += [critic_in[j * n : (j + 1) * n] for j in range(2 + 2 * k)]
-        actor_out = [new(n, h, 2 * bs), new(n, h, 2 * bs), new(n, a, 2 * bs)]
-        critic_out = [new(rows, h, bs), new(rows, h, bs), new(rows, outs[-1][0], bs)]
-        # each parameter's gradient rows: as many as its layer's outputs
-        widths = [w.shape[1] for w, _ in model.critic.layers for _ in range(2)]
-        actor_widths = [w.shape[1] for w, _ in model.actor.layers for _ in range(2)]
-        return cls([(w.detach()[lo:hi], b.detach()[lo:hi, : w.shape[1]])
-                    for w, b in model.actor.layers], actor_in, critic, critic_in, dst, src,
-                   critic_copies, actor_out, critic_out, new(rows, a, bs),
-                   {"critic": (new(2 * n, h, bs), new(2 * n, h, bs)),
-                    "actor": (new(n, h, bs), new(n, h, bs))},
-                   [(w[: 2 * n], b[: 2 * n]) for w, b in critic],
-                   [x[: 2 * n] for x in (critic_in, *critic_out[:-1])],
-                   [x[:, :, :bs] for x in (actor_in, *actor_out[:-1])],
-                   _grad_rows(model.critic.parameters(), widths, lo, hi, model.n, twins=True),
-                   _grad_rows([*model.actor.parameters(), model._alpha_param],
-                              [*actor_widths, 1], lo, hi, model.n, twins=False))
-
-
-@dataclass(frozen=True, slots=True)
-class _CriticPass:
-    """What the critics' part of an update (:meth:`DiscreteSAC._critic_part`) of one group of
-    agents hands to the actor's part (built once per group and update)."""
-
-    lo: int
-    hi: int
-    """the group: agents ``lo .. hi - 1``"""
-    workspace: _Workspace
-    """the group's buffers, which hold the actor's layer inputs on s"""
-    weight: torch.Tensor
-    """``[n, B]``: the weight of each row of the batch (0 for padding rows)"""
-    alpha: torch.Tensor
-    """``[n, 1, 1]``: the temperature before the update"""
-    q: torch.Tensor
-    """``[2n, A, B]``: the twin critics on s before their step"""
-    p: torch.Tensor
-    """``[n, A, B]``: the policy on s"""
-    logp: torch.Tensor
-    """``[n, A, B]``: its logarithm"""
-    critic_loss: torch.Tensor
-    """``[n]``: the critic loss of each agent (both twins)"""
+    Two children are spawned from each agent's generator, so that the draws of an agent do not
+    depend on how many agents are stacked.
+    """
+    first, second = [], []
+    for r in rngs:
+        c1, c2 = r.spawn(2)
+        first.append(c1)
+        second.append(c2)
+    return first + second
 
 
 class DiscreteSAC:
@@ -531,7 +520,7 @@ class DiscreteSAC:
         demo = self.demos.packed(self.dtype, self.cfg.gamma, nstep, demo=True)
         # [N, M + D, width]: own rows, then demonstrations
         session = TrainingSession(torch.cat([own, demo], 1), own.shape[1], sizes.copy(),
-                           demo_sizes.copy(), share, updates, chunk)
+                                  demo_sizes.copy(), share, updates, chunk)
         wanted = self.processes if processes is None else processes
         if wanted == "auto" and updates < AUTO_SHARD_MIN_UPDATES:
             wanted = 1  # starting the worker processes would cost more than it saves
@@ -840,133 +829,151 @@ class DiscreteSAC:
         return [(self.actor_opt, False), (self.critic_opt, True), (self.alpha_opt, False)]
 
 
-def _interleave_twins(rngs: list[np.random.Generator]) -> list[np.random.Generator]:
-    """Generators for the stacked twin critics: critic 1 of every agent, then critic 2.
-
-    Two children are spawned from each agent's generator, so that the draws of an agent do not
-    depend on how many agents are stacked.
-    """
-    first, second = [], []
-    for r in rngs:
-        c1, c2 = r.spawn(2)
-        first.append(c1)
-        second.append(c2)
-    return first + second
+# ------------------------------------------------------------------ the fast update's buffers
+def _twins(t: torch.Tensor, lo: int, hi: int, n: int) -> torch.Tensor:
+    """Rows of agents ``lo .. hi - 1`` of a twin-stacked ``[2N, ...]`` tensor: critic 1's,
+    then critic 2's."""
+    if (lo, hi) == (0, n):
+        return t
+    return torch.cat([t[lo:hi], t[n + lo : n + hi]])
 
 
-class ReplayBuffer:
-    """Per-agent uniform replay of (s, a, r, s', done), stored as NumPy arrays ``[N, M, ...]``.
+def _grad_rows(params: list[torch.Tensor], widths: list[int], lo: int, hi: int, n: int,
+               twins: bool) -> list[torch.Tensor]:
+    """Where the gradients of agents ``lo .. hi - 1`` go: their rows of every parameter's
+    ``.grad``, its first ``widths[i]`` entries on axis 1 (a padded bias's padding keeps a zero
+    gradient); for twin-stacked ``[2N, ...]`` parameters critic 1's rows, then critic 2's
+    (one block when the group is every agent)."""
+    dst = []
+    for p, width in zip(params, widths, strict=True):
+        assert p.grad is not None
+        grad = p.grad[:, :width]
+        if not twins:
+            dst.append(grad[lo:hi])
+        elif (lo, hi) == (0, n):
+            dst.append(grad)
+        else:
+            dst += [grad[lo:hi], grad[n + lo : n + hi]]
+    return dst
 
-    Rows are kept in the order they were played; ``end`` marks the last transition of a game
-    (won or timed out), which n-step returns need.
-    """
 
-    def __init__(self, n_agents: int, obs_dim: int, capacity: int) -> None:
-        self.n = n_agents
-        self.obs_dim = obs_dim
-        self.capacity = capacity
-        self.sizes = np.zeros(n_agents, np.int64)
-        self.cursor = np.zeros(n_agents, np.int64)
-        self._alloc(256)
+@dataclass(frozen=True)
+class _Workspace:
+    """The tensors one agent group's update reuses from update to update: the stacked inputs
+    and layers of its forward passes, and the copies that fill them (one
+    ``torch._foreach_copy_`` per update instead of a ``torch.cat`` per tensor)."""
 
-    _ARRAYS: tuple[str, ...] = ("obs", "next_obs", "action", "reward", "done", "end")
-    obs: np.ndarray
-    next_obs: np.ndarray
-    action: np.ndarray
-    reward: np.ndarray
-    done: np.ndarray
-    end: np.ndarray
+    actor: list[Layer]
+    """the group's actor layers (views of the parameters)"""
+    actor_in: torch.Tensor
+    """``[n, d, 2B]``: the states s, then s'"""
+    critic: list[Layer]
+    """the stacked critic pass of ``(2 + 2k) n`` rows: the twin critics, then ``k`` times the
+    target twins (on s', and the n-step end state); a dueling head is one layer of A + 1
+    outputs (the advantages, then the value)"""
+    critic_in: torch.Tensor
+    """``[(2 + 2k) n, d, B]``: s for the critics, s' (and s_n) for the target twins"""
+    destinations: list[torch.Tensor]
+    """what the update's copy fills: the critics' rows of :attr:`critic`, the targets' rows,
+    then :attr:`actor_in` (s, s') and :attr:`critic_in` (s, s, s', s' (, s_n, s_n))"""
+    sources: list[torch.Tensor]
+    """the weights copied into the first ``len(sources)`` destinations (views of the
+    parameters); the states follow from each batch"""
+    critic_copies: int
+    """the first destinations and sources that are the critics' (not the targets')"""
+    actor_out: list[torch.Tensor]
+    """the outputs of the actor's layers on ``[s | s']``"""
+    critic_out: list[torch.Tensor]
+    """the outputs of the layers of the stacked critic pass"""
+    q: torch.Tensor
+    """``[(2 + 2k) n, A, B]``: Q of the stacked critic pass (its output with dueling heads)"""
+    scratch: dict[str, tuple[torch.Tensor, torch.Tensor]]
+    """the backward passes' gradients at the hidden layers (``"critic"``: ``[2n, h, B]``,
+    ``"actor"``: ``[n, h, B]``)"""
+    critic_rows: list[Layer]
+    """the twin critics' rows of :attr:`critic` (the part with a gradient)"""
+    critic_x: list[torch.Tensor]
+    """the twin critics' rows of every layer's input in the stacked pass"""
+    actor_x: list[torch.Tensor]
+    """every actor layer's input on s (the part with a gradient)"""
+    critic_grads: list[torch.Tensor]
+    """where the group's critic gradients go: its rows of the critics' ``.grad`` (each
+    bias's first fan-out entries; critic 1's rows, then critic 2's, unless the group is
+    every agent)"""
+    actor_grads: list[torch.Tensor]
+    """where the group's actor and temperature gradients go: its rows of their ``.grad``"""
 
-    def _alloc(self, m: int) -> None:
-        """Room for ``m`` rows per agent in every array of ``_ARRAYS`` (states ``[N, m, d]``,
-        actions int64, everything else float64), keeping the rows already stored."""
-        n, d = self.n, self.obs_dim
-        for name in self._ARRAYS:
-            shape = (n, m, d) if name in ("obs", "next_obs") else (n, m)
-            new = np.zeros(shape, np.int64 if name == "action" else np.float64)
-            old = getattr(self, name, None)
-            if old is not None:
-                new[:, : old.shape[1]] = old
-            setattr(self, name, new)
+    @classmethod
+    def of(cls, model: DiscreteSAC, lo: int, hi: int, k: int, bs: int) -> _Workspace:
+        n, cfg = hi - lo, model.cfg
+        h, d, a = cfg.hidden, cfg.obs_dim, cfg.n_actions
+        rows = (2 + 2 * k) * n
 
-    def add(self, agents: np.ndarray, obs: np.ndarray, action: np.ndarray, reward: np.ndarray,
-            next_obs: np.ndarray, done: np.ndarray, end: np.ndarray | None = None) -> None:
-        """Store one transition for each of ``agents``; ``end``: the game ended with it
-        (default: ``done``)."""
-        pos = self.cursor[agents]
-        self._store(agents, pos, obs, action, reward, next_obs, done,
-                    done if end is None else end)
-        self.sizes[agents] = np.minimum(self.sizes[agents] + 1, self.capacity)
-        self.cursor[agents] = (pos + 1) % self.capacity
+        def new(*shape: int) -> torch.Tensor:
+            return torch.empty(shape, dtype=model.dtype, device=model.device)
 
-    def extend(self, agent: int, obs: np.ndarray, action: np.ndarray, reward: np.ndarray,
-               next_obs: np.ndarray, done: np.ndarray, end: np.ndarray) -> None:
-        """Store ``k`` transitions of one agent in play order (what ``k`` calls of :meth:`add`
-        store), e.g. the expert's demonstrations."""
-        k = len(action)
-        if k > self.capacity:
-            raise ValueError(f"{k} transitions do not fit a buffer of {self.capacity}")
-        pos = (self.cursor[agent] + np.arange(k)) % self.capacity
-        self._store(agent, pos, obs, action, reward, next_obs, done, end)
-        self.sizes[agent] = min(int(self.sizes[agent]) + k, self.capacity)
-        self.cursor[agent] = (int(self.cursor[agent]) + k) % self.capacity
+        outs = [(h, d), (h, h), (a + int(cfg.dueling), h)]
+        critic = [(new(rows, o, i), new(rows, o, 1)) for o, i in outs]
+        # (stacked layer, its output rows) of every parameter layer of a critic
+        places = [(0, slice(None)), (1, slice(None)), (2, slice(0, a)), (2, slice(a, a + 1))]
+        # (first row in a block of the stack, first parameter row, rows) of critic 1 and
+        # critic 2 of the group: one piece when the group is every agent
+        twins = ([(0, 0, 2 * n)] if (lo, hi) == (0, model.n) else
+                 [(0, lo, n), (n, model.n + lo, n)])
+        dst: list[torch.Tensor] = []
+        src: list[torch.Tensor] = []
+        for block, net in enumerate([model.critic] + [model.target] * k):
+            for first, start, count in twins:
+                to_rows = slice(2 * n * block + first, 2 * n * block + first + count)
+                from_rows = slice(start, start + count)
+                for (layer, out_rows), (w, b) in zip(places[: len(net.layers)], net.layers,
+                                                     strict=True):
+                    stacked_w, stacked_b = critic[layer]
+                    dst += [stacked_w[to_rows, out_rows], stacked_b[to_rows, out_rows]]
+                    src += [w.detach()[from_rows], b.detach()[from_rows, : w.shape[1]]]
+            if block == 0:
+                critic_copies = len(dst)
+        actor_in = new(n, d, 2 * bs)
+        critic_in = new(rows, d, bs)
+        dst += [actor_in[:, :, :bs], actor_in[:, :, bs:]]
+        dst += [critic_in[j * n : (j + 1) * n] for j in range(2 + 2 * k)]
+        actor_out = [new(n, h, 2 * bs), new(n, h, 2 * bs), new(n, a, 2 * bs)]
+        critic_out = [new(rows, h, bs), new(rows, h, bs), new(rows, outs[-1][0], bs)]
+        # each parameter's gradient rows: as many as its layer's outputs
+        widths = [w.shape[1] for w, _ in model.critic.layers for _ in range(2)]
+        actor_widths = [w.shape[1] for w, _ in model.actor.layers for _ in range(2)]
+        return cls([(w.detach()[lo:hi], b.detach()[lo:hi, : w.shape[1]])
+                    for w, b in model.actor.layers], actor_in, critic, critic_in, dst, src,
+                   critic_copies, actor_out, critic_out, new(rows, a, bs),
+                   {"critic": (new(2 * n, h, bs), new(2 * n, h, bs)),
+                    "actor": (new(n, h, bs), new(n, h, bs))},
+                   [(w[: 2 * n], b[: 2 * n]) for w, b in critic],
+                   [x[: 2 * n] for x in (critic_in, *critic_out[:-1])],
+                   [x[:, :, :bs] for x in (actor_in, *actor_out[:-1])],
+                   _grad_rows(model.critic.parameters(), widths, lo, hi, model.n, twins=True),
+                   _grad_rows([*model.actor.parameters(), model._alpha_param],
+                              [*actor_widths, 1], lo, hi, model.n, twins=False))
 
-    def _store(self, agents: np.ndarray | int, pos: np.ndarray, obs: np.ndarray,
-               action: np.ndarray, reward: np.ndarray, next_obs: np.ndarray, done: np.ndarray,
-               end: np.ndarray) -> None:
-        """Write transitions at the rows ``pos`` of ``agents`` (growing the arrays first if
-        needed)."""
-        need = int(pos.max()) + 1 if pos.size else 0
-        if need > self.obs.shape[1]:
-            self._alloc(min(self.capacity, max(need, 2 * self.obs.shape[1])))
-        self.obs[agents, pos] = obs
-        self.action[agents, pos] = action
-        self.reward[agents, pos] = reward
-        self.next_obs[agents, pos] = next_obs
-        self.done[agents, pos] = done
-        self.end[agents, pos] = end
 
-    def packed(self, dtype: torch.dtype, gamma: float = 0.99, nstep: int = 0,
-               demo: bool = False) -> torch.Tensor:
-        """All transitions as one tensor ``[N, M, width]``: s, a, r, s', done, a demonstration
-        flag (``demo``), and with ``nstep > 0`` the n-step return, its end state, whether that
-        ended the game, and ``gamma`` to the number of rewards summed."""
-        m = int(self.sizes.max())
-        parts = [self.obs[:, :m], self.action[:, :m, None], self.reward[:, :m, None],
-                 self.next_obs[:, :m], self.done[:, :m, None],
-                 np.full((self.n, m, 1), 1.0 if demo else 0.0)]
-        if nstep > 0:
-            parts += self._nstep(m, gamma, nstep)
-        return torch.as_tensor(np.concatenate(parts, axis=2), dtype=dtype)
+@dataclass(frozen=True, slots=True)
+class _CriticPass:
+    """What the critics' part of an update (:meth:`DiscreteSAC._critic_part`) of one group of
+    agents hands to the actor's part (built once per group and update)."""
 
-    def _nstep(self, m: int, gamma: float, nstep: int) -> list[np.ndarray]:
-        if np.any((self.sizes == self.capacity) & (self.cursor != 0)):
-            raise ValueError("n-step returns need the replay buffer in play order; it has "
-                             "wrapped around (raise buffer_size)")
-        t = np.arange(m)
-        ret = np.zeros((self.n, m))
-        end_obs = self.next_obs[:, :m].copy()
-        end_done = self.done[:, :m].copy()
-        discount = np.ones((self.n, m))
-        alive = np.ones((self.n, m), bool)
-        for k in range(nstep):
-            src = t + k
-            inside = (src[None, :] < self.sizes[:, None]) & alive
-            src = np.minimum(src, m - 1)
-            r = np.take_along_axis(self.reward[:, :m], np.broadcast_to(src, (self.n, m)), 1)
-            ret += np.where(inside, gamma ** k * r, 0.0)
-            rows = np.broadcast_to(src, (self.n, m))
-            end_obs = np.where(inside[..., None],
-                               np.take_along_axis(self.next_obs[:, :m], rows[..., None], 1),
-                               end_obs)
-            end_done = np.where(inside, np.take_along_axis(self.done[:, :m], rows, 1), end_done)
-            discount = np.where(inside, gamma ** (k + 1), discount)
-            alive = inside & (np.take_along_axis(self.end[:, :m], rows, 1) == 0)
-        return [ret[..., None], end_obs, end_done[..., None], discount[..., None]]
-
-    def state(self) -> dict[str, np.ndarray]:
-        return {k: getattr(self, k).copy() for k in (*self._ARRAYS, "sizes", "cursor")}
-
-    def load_state(self, state: dict[str, np.ndarray]) -> None:
-        for k, v in state.items():
-            setattr(self, k, np.array(v))
+    lo: int
+    hi: int
+    """the group: agents ``lo .. hi - 1``"""
+    workspace: _Workspace
+    """the group's buffers, which hold the actor's layer inputs on s"""
+    weight: torch.Tensor
+    """``[n, B]``: the weight of each row of the batch (0 for padding rows)"""
+    alpha: torch.Tensor
+    """``[n, 1, 1]``: the temperature before the update"""
+    q: torch.Tensor
+    """``[2n, A, B]``: the twin critics on s before their step"""
+    p: torch.Tensor
+    """``[n, A, B]``: the policy on s"""
+    logp: torch.Tensor
+    """``[n, A, B]``: its logarithm"""
+    critic_loss: torch.Tensor
+    """``[n]``: the critic loss of each agent (both twins)"""
