@@ -47,7 +47,7 @@ import copy
 import itertools
 import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Literal
 
 import numpy as np
@@ -64,10 +64,18 @@ from simstudy.networks import (
     mlp,
 )
 from simstudy.policy import Policy
-from simstudy.sharding import shard_bounds, train_sharded
+from simstudy.sharding import (
+    StackedOptimisers,
+    StackedTensors,
+    absorb_shard_state,
+    load_shard_state,
+    run_shards,
+    shard_bounds,
+    shard_state,
+    whole_state,
+)
 
-__all__ = ["DQfDLosses", "DiscreteSAC", "ReplayBuffer", "SACConfig", "SessionStats",
-           "TrainingSession"]
+__all__ = ["DQfDLosses", "DiscreteSAC", "ReplayBuffer", "SACConfig", "SessionStats"]
 
 Activation = Literal["relu", "tanh"]
 UpdateOrder = Literal["joint", "sequential"]
@@ -290,7 +298,7 @@ _GROUP_BYTES = 3_300_000
 
 
 @dataclass(frozen=True)
-class TrainingSession:
+class _Session:
     """The data of one offline session of :meth:`DiscreteSAC.train` (or of a shard of it)."""
 
     data: torch.Tensor
@@ -519,24 +527,23 @@ class DiscreteSAC:
         own = self.buffer.packed(self.dtype, self.cfg.gamma, nstep, demo=False)
         demo = self.demos.packed(self.dtype, self.cfg.gamma, nstep, demo=True)
         # [N, M + D, width]: own rows, then demonstrations
-        session = TrainingSession(torch.cat([own, demo], 1), own.shape[1], sizes.copy(),
+        session = _Session(torch.cat([own, demo], 1), own.shape[1], sizes.copy(),
                                   demo_sizes.copy(), share, updates, chunk)
         wanted = self.processes if processes is None else processes
         if wanted == "auto" and updates < AUTO_SHARD_MIN_UPDATES:
             wanted = 1  # starting the worker processes would cost more than it saves
         bounds = shard_bounds(self.n, wanted, self.device)
         if len(bounds) == 1:
-            sums = self.run_session(session, on_chunk)
+            sums = self._run_session(session, on_chunk)
         else:
-            sums = train_sharded(self, bounds, session, on_chunk)
+            sums = self._train_sharded(bounds, session, on_chunk)
         mean = (sums / min(updates, 100)).cpu().numpy()
         return SessionStats(updates, mean[0], mean[1], mean[2], mean[3])
 
-    def run_session(self, session: TrainingSession,
+    def _run_session(self, session: _Session,
                     on_chunk: Callable[[int, int], None] | None = None) -> torch.Tensor:
-        """The updates of a session for all agents of this model, in this process (what
-        :meth:`train` runs after packing the replay rows, and each process shard runs);
-        returns the sums of their ``[4, N]`` statistics over the last 100 updates."""
+        """The updates of a session (:meth:`train`) for all agents of this model, in this
+        process; returns the sums of their ``[4, N]`` statistics over the last 100 updates."""
         bs, updates, chunk = self.cfg.batch_size, session.updates, session.chunk
         n_demo = (bs * session.share).astype(np.int64)
         n_own = (bs * (1.0 - session.share)).astype(np.int64)
@@ -816,17 +823,51 @@ class DiscreteSAC:
         for r, s in zip(self.rngs, state["rngs"], strict=True):
             r.bit_generator.state = s
 
-    def trained_tensors(self) -> list[tuple[list[torch.Tensor], bool]]:
+    # ------------------------------------------------------------------ process shards
+    def _train_sharded(self, bounds: list[tuple[int, int]], session: _Session,
+                       on_chunk: Callable[[int, int], None] | None = None) -> torch.Tensor:
+        """One session with the agents split into the shards ``bounds``: shard 0 in this
+        process (which reports the progress), the others in worker processes
+        (:func:`simstudy.sharding.run_shards`); returns the ``[4, N]`` statistic sums of
+        :meth:`_run_session`."""
+        tensors, optimisers, losses = self._trained_tensors(), self._optimisers(), self.losses
+        payloads = [{**shard_state(tensors, optimisers, self.rngs, lo, hi), "config": self.cfg,
+                     "target_entropy": self.target_entropy[lo:hi].cpu().numpy(),
+                     "losses": replace(losses, margin_weight=losses.margin_weight[lo:hi],
+                                       nstep_weight=losses.nstep_weight[lo:hi],
+                                       l2_weight=losses.l2_weight[lo:hi]),
+                     "rows": session.data[lo:hi].numpy(),
+                     "session": (session.m_own, session.sizes[lo:hi], session.demo_sizes[lo:hi],
+                                 session.share[lo:hi], session.updates, session.chunk)}
+                    for lo, hi in bounds]
+        results = run_shards(_train_shard, payloads, on_chunk)
+        for (lo, hi), result in zip(bounds, results, strict=True):
+            absorb_shard_state(tensors, optimisers, self.rngs, lo, hi, result)
+        return torch.from_numpy(np.concatenate([r["sums"] for r in results], 1)).to(self.device)
+
+    def _trained_tensors(self) -> StackedTensors:
         """Every tensor that training changes, network by network (actor, critics, targets,
-        the padded log alpha), each with whether it is twin-stacked ``[2N, ...]``: what a
-        process shard carries (:mod:`simstudy.sharding`)."""
+        the padded log alpha), each with whether it is twin-stacked ``[2N, ...]``."""
         return [(self.actor.parameters(), False), (self.critic.parameters(), True),
                 (self.target.parameters(), True), ([self._alpha_param], False)]
 
-    def optimisers(self) -> list[tuple[torch.optim.Optimizer, bool]]:
-        """The actor's, the critics' and the temperature's optimisers, each with whether its
-        parameters are twin-stacked."""
+    def _optimisers(self) -> StackedOptimisers:
         return [(self.actor_opt, False), (self.critic_opt, True), (self.alpha_opt, False)]
+
+
+def _train_shard(payload: dict[str, Any],
+                 on_chunk: Callable[[int, int], None] | None = None) -> dict[str, Any]:
+    """Train one process shard as a model of its own agents (the worker processes' entry
+    point); returns its :func:`~simstudy.sharding.whole_state` and statistic sums."""
+    m = len(payload["rngs"])
+    model = DiscreteSAC(m, payload["config"], [np.random.default_rng(0) for _ in range(m)],
+                        payload["target_entropy"])
+    model.losses = payload["losses"]
+    load_shard_state(model._trained_tensors(), model._optimisers(), model.rngs, payload)
+    session = _Session(torch.from_numpy(payload["rows"]), *payload["session"])
+    sums = model._run_session(session, on_chunk)
+    return {**whole_state(model._trained_tensors(), model._optimisers(), model.rngs),
+            "sums": sums.numpy()}
 
 
 # ------------------------------------------------------------------ the fast update's buffers

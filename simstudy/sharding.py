@@ -8,13 +8,16 @@ and a thread pool over the groups of agents scaled badly (Python's lock between
 hundreds of small kernels).
 
 Shard 0 trains in the calling process; the others in worker processes started once (``spawn``,
-one torch thread each) and reused by every later session and model of the process. A worker
-keeps nothing between calls: it receives the shard's packed replay rows, parameters, optimiser
-states and generator states, runs the session, and sends back what changed. The first half of
-this module knows only processes (:func:`run_shards` runs any module-level function over
-payloads); the second half is what a shard of a :class:`~simstudy.sac.DiscreteSAC` carries
-there and back (:func:`train_sharded`, called by :meth:`~simstudy.sac.DiscreteSAC.train`). The
-replay buffers and the acting path never leave the calling process.
+one torch thread each, the caller's flushing of denormal numbers) and reused by every later
+session and model of the process. A worker keeps nothing between calls: it receives the shard's
+packed replay rows, parameters, optimiser states and generator states, runs the session, and
+sends back what changed. This module knows processes (:func:`run_shards` runs a module-level
+function over payloads) and the rows of a stacked model's tensors, Adam states and generators
+(:func:`shard_state` there, :func:`load_shard_state`, :func:`whole_state`,
+:func:`absorb_shard_state` back), and imports nothing of the models; what else a shard of a
+:class:`~simstudy.sac.DiscreteSAC` carries (its config, losses, replay rows) is the model's
+business (``DiscreteSAC._train_sharded``). The replay buffers and the acting path never leave
+the calling process.
 
 Where child processes cannot be started (a daemonic process such as a dask worker, whose
 cores the cluster already schedules) or the model is not on the CPU, training runs in one
@@ -33,16 +36,14 @@ import warnings
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from typing import TYPE_CHECKING, Any, Literal
+from typing import Any, Literal
 
 import numpy as np
 import torch
 
-if TYPE_CHECKING:
-    from simstudy.sac import DiscreteSAC, TrainingSession
-
-__all__ = ["can_start_processes", "run_shards", "shard_bounds", "shutdown_workers",
-           "train_sharded", "usable_cores", "worker_pids"]
+__all__ = ["StackedOptimisers", "StackedTensors", "absorb_shard_state", "can_start_processes",
+           "load_shard_state", "run_shards", "shard_bounds", "shard_state", "shutdown_workers",
+           "usable_cores", "whole_state", "worker_pids"]
 
 
 def usable_cores() -> int:
@@ -125,15 +126,30 @@ def _discard_broken_pool(pool: ProcessPoolExecutor) -> None:
             _pool, _pool_size = None, 0
 
 
+def _denormals_flushed() -> bool:
+    """Whether this thread flushes denormal numbers to zero (``torch.set_flush_denormal``),
+    which the workers must copy: it changes results."""
+    return bool((torch.tensor([1e-310], dtype=torch.float64) * 1.0).item() == 0.0)
+
+
+def _in_worker(train: Callable[[dict[str, Any]], dict[str, Any]], payload: dict[str, Any],
+               flush_denormal: bool) -> dict[str, Any]:
+    torch.set_flush_denormal(flush_denormal)  # the caller's setting
+    return train(payload)
+
+
 def run_shards(train: Callable[..., dict[str, Any]], payloads: list[dict[str, Any]],
                on_chunk: Callable[[int, int], None] | None = None) -> list[dict[str, Any]]:
     """``train(payload)`` of every shard: the first in this process (``on_chunk`` reports its
-    progress), the others in the worker processes at the same time; returns the results in
-    the order of ``payloads``. ``train`` is a module-level function (the workers import it by
-    name) taking ``(payload, on_chunk=None)``. A shard whose worker process
-    died is trained again in this process."""
+    progress), the others in the worker processes at the same time, with this thread's
+    flushing of denormal numbers; returns the results in the order of ``payloads``. ``train``
+    is a module-level function (the workers import it by name) taking
+    ``(payload, on_chunk=None)``. A shard whose worker process died is trained again in this
+    process."""
     pool = _executor(len(payloads) - 1)
-    futures: list[Future[dict[str, Any]]] = [pool.submit(train, p) for p in payloads[1:]]
+    flush = _denormals_flushed()
+    futures: list[Future[dict[str, Any]]] = [pool.submit(_in_worker, train, p, flush)
+                                             for p in payloads[1:]]
     results = [train(payloads[0], on_chunk)]
     for payload, future in zip(payloads[1:], futures, strict=True):
         try:
@@ -146,68 +162,49 @@ def run_shards(train: Callable[..., dict[str, Any]], payloads: list[dict[str, An
     return results
 
 
-# ------------------------------------------------------------------ SAC's shards
-# What a shard of a DiscreteSAC carries to a worker process and back.
-def _twin_rows(lo: int, hi: int, n: int) -> np.ndarray:
-    return np.r_[lo:hi, n + lo : n + hi]
+# ------------------------------------------------------------------ stacked models' shards
+# The rows of agents lo .. hi - 1 of a batched model's tensors and Adam states, as NumPy arrays
+# (plain pickles), there and back. A model describes its tensors as (tensors, twin-stacked)
+# pairs: a twin-stacked [2N, ...] tensor holds critic 1 of every agent, then critic 2.
+StackedTensors = list[tuple[list[torch.Tensor], bool]]
+"""a model's tensors, network by network, each with whether it is twin-stacked"""
+StackedOptimisers = list[tuple[torch.optim.Optimizer, bool]]
+"""a model's optimisers, each with whether its parameters are twin-stacked"""
 
 
-def _denormals_flushed() -> bool:
-    """Whether this thread flushes denormal numbers to zero (``torch.set_flush_denormal``),
-    which the workers must copy: it changes results."""
-    return bool((torch.tensor([1e-310], dtype=torch.float64) * 1.0).item() == 0.0)
+def _rows(lo: int, hi: int, n: int, twins: bool) -> np.ndarray:
+    return np.r_[lo:hi, n + lo : n + hi] if twins else np.arange(lo, hi)
 
 
-def _payload(model: DiscreteSAC, lo: int, hi: int, session: TrainingSession) -> dict[str, Any]:
-    """Everything shard ``lo .. hi - 1`` needs to train, as NumPy arrays (plain pickles)."""
-    n = model.n
-    rows = {False: np.arange(lo, hi), True: _twin_rows(lo, hi, n)}
+def shard_state(tensors: StackedTensors, optimisers: StackedOptimisers,
+                rngs: list[np.random.Generator], lo: int, hi: int) -> dict[str, Any]:
+    """The rows of agents ``lo .. hi - 1`` of a model of ``len(rngs)`` agents: its tensors,
+    its optimisers' moments and step counts (``None`` for one that has not stepped yet) and
+    its agents' generator states."""
+    n = len(rngs)
     opts: list[dict[str, Any] | None] = []
-    for opt, twins in model.optimisers():
-        params = opt.param_groups[0]["params"]
+    for opt, twins in optimisers:
         if not opt.state:
             opts.append(None)
             continue
-        states = [opt.state[p] for p in params]
+        rows = _rows(lo, hi, n, twins)
+        states = [opt.state[p] for p in opt.param_groups[0]["params"]]
         opts.append({"step": states[0]["step"].cpu().numpy(),
-                     "moments": [(s["exp_avg"][rows[twins]].cpu().numpy(),
-                                  s["exp_avg_sq"][rows[twins]].cpu().numpy())
-                                 for s in states]})
-    losses = model.losses
-    return {
-        "config": model.cfg,
-        "target_entropy": model.target_entropy[lo:hi].cpu().numpy(),
-        "losses": (losses.margin_weight[lo:hi], losses.nstep_weight[lo:hi],
-                   losses.l2_weight[lo:hi], losses.margin, losses.nstep),
-        "tensors": [[t.detach()[rows[twins]].cpu().numpy() for t in tensors]
-                    for tensors, twins in model.trained_tensors()],
-        "optimisers": opts,
-        "rngs": [model.rngs[i].bit_generator.state for i in range(lo, hi)],
-        "session": (session.data[lo:hi].numpy(), session.m_own, session.sizes[lo:hi],
-                    session.demo_sizes[lo:hi], session.share[lo:hi], session.updates,
-                    session.chunk),
-        "flush_denormal": _denormals_flushed(),
-    }
+                     "moments": [(s["exp_avg"][rows].cpu().numpy(),
+                                  s["exp_avg_sq"][rows].cpu().numpy()) for s in states]})
+    return {"tensors": [[t.detach()[_rows(lo, hi, n, twins)].cpu().numpy() for t in ts]
+                        for ts, twins in tensors],
+            "optimisers": opts, "rngs": [rngs[i].bit_generator.state for i in range(lo, hi)]}
 
 
-def _train_shard(payload: dict[str, Any],
-                 on_chunk: Callable[[int, int], None] | None = None) -> dict[str, Any]:
-    """Train one shard as a model of its own agents; returns its new tensors, optimiser
-    states, generator states and statistics (the worker processes' entry point)."""
-    from simstudy.sac import DiscreteSAC, DQfDLosses, TrainingSession  # sac imports this module
-
-    torch.set_flush_denormal(payload["flush_denormal"])  # the caller's setting (no-op there)
-    m = len(payload["rngs"])
-    model = DiscreteSAC(m, payload["config"], [np.random.default_rng(0) for _ in range(m)],
-                        payload["target_entropy"])
-    margin_w, nstep_w, l2_w, margin, nstep = payload["losses"]
-    model.losses = DQfDLosses(margin_w, nstep_w, l2_w, margin=margin, nstep=nstep)
+def load_shard_state(tensors: StackedTensors, optimisers: StackedOptimisers,
+                     rngs: list[np.random.Generator], state: dict[str, Any]) -> None:
+    """Give a new model of the shard's agents (in a worker process) a :func:`shard_state`."""
     with torch.no_grad():
-        for (tensors, _), arrays in zip(model.trained_tensors(), payload["tensors"],
-                                        strict=True):
-            for t, a in zip(tensors, arrays, strict=True):
+        for (ts, _), arrays in zip(tensors, state["tensors"], strict=True):
+            for t, a in zip(ts, arrays, strict=True):
                 t.copy_(torch.from_numpy(a))
-    for (opt, _), saved in zip(model.optimisers(), payload["optimisers"], strict=True):
+    for (opt, _), saved in zip(optimisers, state["optimisers"], strict=True):
         if saved is None:
             continue
         for p, (avg, avg_sq) in zip(opt.param_groups[0]["params"], saved["moments"],
@@ -215,58 +212,48 @@ def _train_shard(payload: dict[str, Any],
             opt.state[p] = {"step": torch.from_numpy(saved["step"].copy()),
                             "exp_avg": torch.from_numpy(avg),
                             "exp_avg_sq": torch.from_numpy(avg_sq)}
-    for r, state in zip(model.rngs, payload["rngs"], strict=True):
-        r.bit_generator.state = state
-    data, m_own, sizes, demo_sizes, share, updates, chunk = payload["session"]
-    session = TrainingSession(torch.from_numpy(data), m_own, sizes, demo_sizes, share, updates,
-                              chunk)
-    sums = model.run_session(session, on_chunk)
+    for r, rng_state in zip(rngs, state["rngs"], strict=True):
+        r.bit_generator.state = rng_state
+
+
+def whole_state(tensors: StackedTensors, optimisers: StackedOptimisers,
+                rngs: list[np.random.Generator]) -> dict[str, Any]:
+    """All rows of a shard's model after training (in a worker process), as
+    :func:`shard_state` gives them."""
     out_opts = []
-    for opt, _ in model.optimisers():
+    for opt, _ in optimisers:
         states = [opt.state[p] for p in opt.param_groups[0]["params"]]
         out_opts.append({"step": states[0]["step"].numpy(),
                          "moments": [(s["exp_avg"].numpy(), s["exp_avg_sq"].numpy())
                                      for s in states]})
-    return {"tensors": [[t.detach().numpy() for t in tensors]
-                        for tensors, _ in model.trained_tensors()],
-            "optimisers": out_opts, "rngs": [r.bit_generator.state for r in model.rngs],
-            "sums": sums.numpy()}
+    return {"tensors": [[t.detach().numpy() for t in ts] for ts, _ in tensors],
+            "optimisers": out_opts, "rngs": [r.bit_generator.state for r in rngs]}
 
 
 @torch.no_grad()
-def _absorb(model: DiscreteSAC, lo: int, hi: int, result: dict[str, Any]) -> None:
-    """Write a trained shard back into the rows ``lo .. hi - 1`` of ``model``."""
-    n = model.n
-    rows = {False: torch.arange(lo, hi), True: torch.from_numpy(_twin_rows(lo, hi, n))}
-    for (tensors, twins), arrays in zip(model.trained_tensors(), result["tensors"],
-                                        strict=True):
-        for t, a in zip(tensors, arrays, strict=True):
-            t[rows[twins]] = torch.from_numpy(a).to(t.device)
-    for (opt, twins), saved in zip(model.optimisers(), result["optimisers"], strict=True):
-        params = opt.param_groups[0]["params"]
-        for p, (avg, avg_sq) in zip(params, saved["moments"], strict=True):
+def absorb_shard_state(tensors: StackedTensors, optimisers: StackedOptimisers,
+                       rngs: list[np.random.Generator], lo: int, hi: int,
+                       state: dict[str, Any]) -> None:
+    """Write a trained shard's :func:`whole_state` back into the rows ``lo .. hi - 1`` of the
+    model of ``len(rngs)`` agents it was cut from."""
+    n = len(rngs)
+    for (ts, twins), arrays in zip(tensors, state["tensors"], strict=True):
+        rows = torch.from_numpy(_rows(lo, hi, n, twins))
+        for t, a in zip(ts, arrays, strict=True):
+            t[rows] = torch.from_numpy(a).to(t.device)
+    for (opt, twins), saved in zip(optimisers, state["optimisers"], strict=True):
+        rows = torch.from_numpy(_rows(lo, hi, n, twins))
+        for p, (avg, avg_sq) in zip(opt.param_groups[0]["params"], saved["moments"],
+                                    strict=True):
             if p not in opt.state:  # the session was the model's first
                 opt.state[p] = {"step": torch.zeros((), dtype=torch.from_numpy(
                                     saved["step"]).dtype),
                                 "exp_avg": torch.zeros_like(p, memory_format=torch.preserve_format),
                                 "exp_avg_sq": torch.zeros_like(p,
                                                                memory_format=torch.preserve_format)}
-            state = opt.state[p]
-            state["step"].copy_(torch.from_numpy(saved["step"]))
-            state["exp_avg"][rows[twins]] = torch.from_numpy(avg).to(p.device)
-            state["exp_avg_sq"][rows[twins]] = torch.from_numpy(avg_sq).to(p.device)
-    for i, state in zip(range(lo, hi), result["rngs"], strict=True):
-        model.rngs[i].bit_generator.state = state
-
-
-def train_sharded(model: DiscreteSAC, bounds: list[tuple[int, int]], session: TrainingSession,
-                  on_chunk: Callable[[int, int], None] | None = None) -> torch.Tensor:
-    """One session of ``model`` with its agents split into the shards ``bounds``: shard 0 in
-    this process (which reports the progress), the others in worker processes
-    (:func:`run_shards`); returns the ``[4, N]`` statistic sums of
-    :meth:`~simstudy.sac.DiscreteSAC.run_session`."""
-    payloads = [_payload(model, lo, hi, session) for lo, hi in bounds]
-    results = run_shards(_train_shard, payloads, on_chunk)
-    for (lo, hi), result in zip(bounds, results, strict=True):
-        _absorb(model, lo, hi, result)
-    return torch.from_numpy(np.concatenate([r["sums"] for r in results], 1)).to(model.device)
+            opt_state = opt.state[p]
+            opt_state["step"].copy_(torch.from_numpy(saved["step"]))
+            opt_state["exp_avg"][rows] = torch.from_numpy(avg).to(p.device)
+            opt_state["exp_avg_sq"][rows] = torch.from_numpy(avg_sq).to(p.device)
+    for i, rng_state in zip(range(lo, hi), state["rngs"], strict=True):
+        rngs[i].bit_generator.state = rng_state
