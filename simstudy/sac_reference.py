@@ -6,8 +6,9 @@ backward passes written out by hand; ``tests/simstudy/test_sac.py`` holds the tw
 (gradients, parameters after the step and statistics, in float64, for both update orders, with
 and without dueling heads and DQfD's losses). It reads like cleanrl's ``sac_atari.py``: the
 soft Bellman target, ``# CRITIC training``, ``# ACTOR training``, ``# TEMPERATURE training``,
-then the optimiser steps and the Polyak update of the target critics. It is several times slower
-than the fast update and is not used in training.
+then the optimiser steps and the Polyak update of the target critics. Training does not use it:
+it runs a forward pass per use (critics, targets, policy at s and s') where the fast update
+runs one stacked pass.
 """
 
 from __future__ import annotations
