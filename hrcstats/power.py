@@ -65,22 +65,19 @@ import os
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import matplotlib
 import numpy as np
 import pandas as pd
-from matplotlib.axes import Axes
-from matplotlib.figure import Figure
-from scipy import stats
 
 from hrcstats.errors import DesignError, HrcStatsError, StudyError
-from hrcstats.measures import block_measures
 from hrcstats.outputs import check_output_folder, replace_output, write_csv
-from hrcstats.plots import PALETTE
-from hrcstats.report.figures import PAGE_WIDTH_IN, PNG_DPI, STYLE
-from hrcstats.stats import mann_whitney, robust_mixed_anova
-from hrcstats.study import load_study
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+# The statistics, the study loader and the figures are imported where they are used: a sweep
+# that finds every study finished reads the kept rows and imports none of them (seconds).
 
 __all__ = [
     "ANOVA_DV",
@@ -189,6 +186,9 @@ def study_blocks(path: str | os.PathLike[str]) -> tuple[pd.DataFrame, tuple[str,
     hrcstats.HrcStatsError
         The folder cannot be read, or it has no test games.
     """
+    from hrcstats.measures import block_measures
+    from hrcstats.study import load_study
+
     study = load_study(path)
     test = study.games[study.games["phase"] == "test"]
     if test.empty:
@@ -245,6 +245,8 @@ def summarise_study(path: str | os.PathLike[str]) -> pd.DataFrame:
     the asymptotic p), ``robust_mixed_anova(dv, between="group", within="block",
     subject="participant", tr=0.2)``. A study with one group has nothing to compare.
     """
+    from hrcstats.stats import mann_whitney, robust_mixed_anova
+
     blocks, groups, last = study_blocks(path)
     notes: list[str] = []
     anova: dict[str, Any] = {c: np.nan for c in SUMMARY_TEST_COLUMNS if c.startswith("anova_")}
@@ -447,9 +449,11 @@ def clopper_pearson(successes: int, trials: int, confidence: float = 0.95
     if not 0 < confidence < 1:
         raise DesignError(f"confidence must be between 0 and 1, got {confidence}")
     a = 1 - confidence
-    lo = 0.0 if successes == 0 else float(stats.beta.ppf(a / 2, successes,
+    from scipy.stats import beta
+
+    lo = 0.0 if successes == 0 else float(beta.ppf(a / 2, successes,
                                                          trials - successes + 1))
-    hi = 1.0 if successes == trials else float(stats.beta.ppf(1 - a / 2, successes + 1,
+    hi = 1.0 if successes == trials else float(beta.ppf(1 - a / 2, successes + 1,
                                                               trials - successes))
     return lo, hi
 
@@ -511,6 +515,8 @@ class PowerResult:
 def _tests(groups: tuple[str, str], score: tuple[np.ndarray, np.ndarray],
            dist: tuple[np.ndarray, np.ndarray]) -> tuple[dict[str, Any], str]:
     """The report's tests on one design; returns the effects row and why bwtrim failed."""
+    from hrcstats.stats import mann_whitney, robust_mixed_anova
+
     na, nb = len(score[0]), len(score[1])
     row: dict[str, Any] = dict.fromkeys(_EFFECT_COLUMNS, np.nan)
     mw = mann_whitney(pd.DataFrame({"group": [groups[0]] * na + [groups[1]] * nb,
@@ -688,6 +694,8 @@ def plot_power_curve(power: pd.DataFrame, *, target: float | None = 0.8,
     """
     import matplotlib.pyplot as plt
 
+    from hrcstats.plots import PALETTE
+
     ax = plt.gca() if ax is None else ax
     alphas = list(dict.fromkeys(power["alpha"]))  # as given: the first is drawn solid
     styles = ["-", "--", ":", "-."]
@@ -731,6 +739,8 @@ def plot_effect_sizes(effects: pd.DataFrame, *, effect: str = "mw_rank_biserial"
     """
     import matplotlib.pyplot as plt
 
+    from hrcstats.plots import PALETTE
+
     if effect not in effects.columns:
         raise DesignError(f"effect {effect!r} is not a column of the effects table")
     ax = plt.gca() if ax is None else ax
@@ -749,6 +759,11 @@ def plot_effect_sizes(effects: pd.DataFrame, *, effect: str = "mw_rank_biserial"
 def _figure(result: PowerResult) -> tuple[bytes, bytes]:
     """The power curve beside the effect sizes, as SVG and PNG, in the report's figure style
     (:data:`hrcstats.report.figures.STYLE`: text stays text, fixed SVG ids)."""
+    import matplotlib
+    from matplotlib.figure import Figure
+
+    from hrcstats.report.figures import PAGE_WIDTH_IN, PNG_DPI, STYLE
+
     with matplotlib.rc_context(STYLE):
         fig = Figure(figsize=(PAGE_WIDTH_IN, 3.6), layout="constrained")
         left, right = fig.subplots(1, 2, width_ratios=(3, 2))
