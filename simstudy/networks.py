@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import TypeAlias
 
 import numpy as np
 import torch
@@ -27,7 +28,7 @@ import torch
 __all__ = ["PAD_ENTRIES", "Layer", "StackedMLP", "backward_pass", "draw_actions", "forward_pass",
            "fused_adam_step", "hidden_layer", "linear", "mlp", "q_values"]
 
-Layer = tuple[torch.Tensor, torch.Tensor]
+Layer: TypeAlias = tuple[torch.Tensor, torch.Tensor]
 """a batched layer: weights ``[M, out, in]`` and bias ``[M, out (padded), 1]``"""
 
 Activation = Callable[[torch.Tensor], torch.Tensor]

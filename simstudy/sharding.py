@@ -36,7 +36,7 @@ import warnings
 from collections.abc import Callable
 from concurrent.futures import Future, ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
-from typing import Any, Literal
+from typing import Any, Literal, TypeAlias
 
 import numpy as np
 import torch
@@ -166,9 +166,9 @@ def run_shards(train: Callable[..., dict[str, Any]], payloads: list[dict[str, An
 # The rows of agents lo .. hi - 1 of a batched model's tensors and Adam states, as NumPy arrays
 # (plain pickles), there and back. A model describes its tensors as (tensors, twin-stacked)
 # pairs: a twin-stacked [2N, ...] tensor holds critic 1 of every agent, then critic 2.
-StackedTensors = list[tuple[list[torch.Tensor], bool]]
+StackedTensors: TypeAlias = list[tuple[list[torch.Tensor], bool]]
 """a model's tensors, network by network, each with whether it is twin-stacked"""
-StackedOptimisers = list[tuple[torch.optim.Optimizer, bool]]
+StackedOptimisers: TypeAlias = list[tuple[torch.optim.Optimizer, bool]]
 """a model's optimisers, each with whether its parameters are twin-stacked"""
 
 
