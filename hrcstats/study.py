@@ -188,10 +188,6 @@ class Study:
         """Games of the participants and the reference teams together."""
         return pd.concat([self.games, self.reference_games], ignore_index=True)
 
-    def all_steps(self) -> pd.DataFrame:
-        """Steps of the participants and the reference teams together."""
-        return pd.concat([self.steps, self.reference_steps], ignore_index=True)
-
     def __repr__(self) -> str:
         """One line: the title, the groups' sizes, the games and where the study is (the
         tables are the attributes; :meth:`summary` says more)."""

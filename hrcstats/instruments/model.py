@@ -260,11 +260,6 @@ class Subscale:
     published: tuple[Published, ...] = ()
     note: str = ""
 
-    @property
-    def derived(self) -> bool:
-        """True when the score is a combination of other subscales."""
-        return bool(self.terms)
-
 
 @dataclass(frozen=True)
 class Instrument:

@@ -112,9 +112,6 @@ class SurveyScores:
     def to_frame(self) -> pd.DataFrame:
         return self.wide()
 
-    def problem_lines(self) -> list[str]:
-        return [p.message for p in self.problems]
-
     def to_csv(self, path: str | os.PathLike[str] | None = None) -> str:
         """Write :meth:`wide` as CSV (to ``path`` if given) and return the text; floats with up
         to 10 significant digits, ``\\n`` line ends, so the output is byte-stable. Text cells
