@@ -15,6 +15,7 @@ import pandas as pd
 
 from hrcstats.columns import BLOCK_COLUMNS
 from hrcstats.errors import DesignError
+from hrcstats.machine import format_size
 
 __all__ = [
     "AGENT_COLUMNS",
@@ -318,19 +319,11 @@ def grid_shape(workspace: dict[str, tuple[float, float]], cell_m: float) -> tupl
         smallest = math.sqrt(width * height / MAX_GRID_CELLS)
         raise DesignError(
             f"cell_m = {cell_m:g} needs a grid of {nx:,} x {ny:,} = {nx * ny:,} cells "
-            f"({_size(nx * ny * 8)} for its counts alone); at most {MAX_GRID_CELLS:,} cells "
+            f"({format_size(nx * ny * 8)} for its counts alone); at most {MAX_GRID_CELLS:,} cells "
             f"are drawn: choose cell_m >= {smallest:.2g} m for this workspace"
         )
     return nx, ny
 
-
-def _size(n_bytes: float) -> str:
-    units = ("bytes", "KiB", "MiB", "GiB", "TiB")
-    i = 0
-    while n_bytes >= 1024 and i < len(units) - 1:
-        n_bytes /= 1024
-        i += 1
-    return f"{n_bytes:,.0f} bytes" if i == 0 else f"{n_bytes:,.1f} {units[i]}"
 
 
 def occupancy(

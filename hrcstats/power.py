@@ -71,6 +71,7 @@ import numpy as np
 import pandas as pd
 
 from hrcstats.errors import DesignError, HrcStatsError, StudyError
+from hrcstats.machine import available_memory, format_size
 from hrcstats.outputs import check_output_folder, replace_output, write_csv
 
 if TYPE_CHECKING:
@@ -96,6 +97,7 @@ __all__ = [
     "plot_power_curve",
     "pool_from_studies",
     "power_analysis",
+    "power_bytes",
     "study_blocks",
     "study_folders",
     "summarise_study",
@@ -545,8 +547,9 @@ def _tests(groups: tuple[str, str], score: tuple[np.ndarray, np.ndarray],
 def check_power_settings(n_per_group: Sequence[int], draws: int, alphas: Sequence[float],
                          confidence: float = 0.95
                          ) -> tuple[tuple[int, ...], tuple[float, ...]]:
-    """Refuse settings :func:`power_analysis` cannot use (before any work, memory included);
-    return the group sizes and significance levels."""
+    """Refuse settings :func:`power_analysis` cannot use, before any work: bad values, and
+    designs whose robust ANOVA would need more memory than the machine has
+    (:func:`power_bytes`); return the group sizes and significance levels."""
     ns = tuple(n_per_group)
     if not ns or any(isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 2
                      for n in ns):
@@ -560,7 +563,21 @@ def check_power_settings(n_per_group: Sequence[int], draws: int, alphas: Sequenc
         raise DesignError(f"alphas must be distinct numbers between 0 and 1, got {list(al)}")
     if not 0 < confidence < 1:
         raise DesignError(f"confidence must be between 0 and 1, got {confidence}")
-    return tuple(int(n) for n in ns), al
+    ns = tuple(int(n) for n in ns)
+    needed, have = power_bytes(ns, draws), available_memory()
+    if have and needed > have:
+        raise DesignError(f"a power analysis of {draws:,} designs per n for n up to {max(ns):,} "
+                          f"needs about {format_size(needed)} of memory, more than the "
+                          f"{format_size(have)} available on this machine; evaluate fewer "
+                          "designs (--draws) or smaller n")
+    return ns, al
+
+
+def power_bytes(n_per_group: Sequence[int], draws: int) -> int:
+    """An upper estimate of the memory of :func:`power_analysis`: one row of test results a
+    design (about 1 KB) and the robust ANOVA of the largest design, whose matrices grow with
+    the square of the participants (8 n^2 bytes each, a few at once)."""
+    return 1_000 * draws * len(n_per_group) + 4 * 8 * (2 * max(n_per_group)) ** 2
 
 
 def power_analysis(pool: Pool, *, n_per_group: Sequence[int], draws: int = 1000,

@@ -14,7 +14,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 PUBLIC_MODULES = {
     "hrcstats", "hrcstats.errors", "hrcstats.instruments", "hrcstats.manifest",
-    "hrcstats.measures", "hrcstats.outputs", "hrcstats.plots", "hrcstats.power",
+    "hrcstats.machine", "hrcstats.measures", "hrcstats.outputs", "hrcstats.plots", "hrcstats.power",
     "hrcstats.stats", "hrcstats.study",
 }
 """The modules of hrcstats's public API that simstudy may use (each documents ``__all__``)."""
