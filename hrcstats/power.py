@@ -54,8 +54,9 @@ Examples
 >>> pool.groups, pool.sizes
 (('NoTL', 'TL'), (8, 8))
 >>> result = power_analysis(pool, n_per_group=[4], draws=20, seed=0)
->>> result.power[["test", "n_per_group", "draws"]].iloc[0].tolist()
-['mann_whitney', 4, 20]
+>>> print(result.power[["test", "n_per_group", "draws"]].head(1).to_string(index=False))
+        test  n_per_group  draws
+mann_whitney            4     20
 """
 
 from __future__ import annotations
