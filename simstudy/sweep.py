@@ -136,6 +136,7 @@ __all__ = [
     "SweepGrid",
     "SweepResult",
     "check_study_identity",
+    "close_local_cluster",
     "default_workers",
     "groups_phrase",
     "kept_rows",
@@ -1028,4 +1029,15 @@ def _run_tasks(tasks: Sequence[StudyTask], configs: Sequence[StudyConfig], todo:
                                  str(info["status"]))
     finally:
         if cluster is not None:
-            cluster.close()
+            close_local_cluster(cluster)
+
+
+def close_local_cluster(cluster: Any) -> None:
+    """Close a sweep's local cluster. A shutdown slower than distributed's timeout (worker
+    processes on a loaded machine, seen after a 2-hour sweep) loses nothing, since every
+    finished study and ``results.csv`` are written by then, so it is not an error: the workers
+    are daemons and exit with this process."""
+    try:
+        cluster.close()
+    except TimeoutError:  # asyncio's TimeoutError is the builtin since Python 3.11
+        pass

@@ -483,3 +483,27 @@ def test_kept_rows_are_tied_to_the_folder_and_the_code(tmp_path):
     _summarise_task(task, folder)
     os.utime(folder / "logs" / "S01.mcap", ns=(0, 0))  # a log written again
     assert kept_rows(folder, task) is None
+
+
+def test_a_slow_cluster_shutdown_after_the_last_study_is_not_an_error():
+    """Seen on a loaded machine: every study and results.csv written, then LocalCluster.close
+    timed out and the sweep ended in a traceback (exit 1)."""
+    from simstudy.sweep import close_local_cluster
+
+    class SlowToClose:
+        closed = False
+
+        def close(self) -> None:
+            self.closed = True
+            raise TimeoutError("Nanny failed to close within 30 seconds")
+
+    cluster = SlowToClose()
+    close_local_cluster(cluster)
+    assert cluster.closed
+
+    class Broken:
+        def close(self) -> None:
+            raise RuntimeError("not a timeout")
+
+    with pytest.raises(RuntimeError):
+        close_local_cluster(Broken())
