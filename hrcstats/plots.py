@@ -138,8 +138,8 @@ def _annotate_ends(ax: Axes, ends: list[tuple[str, float, float, str]], values: 
     y0, y1 = ax.get_ylim()
     # the axes' height in points as laid out now; the layout engine shrinks it a little, so
     # the gap asks for 1.4 label heights
-    fig = ax.get_figure(root=True)
-    height_pt = ax.get_position().height * fig.get_figheight() * 72 if fig else 200.0
+    fig = ax.figure
+    height_pt = ax.bbox.height * 72 / fig.dpi if fig is not None else 200.0
     gap = 1.4 * _END_LABEL_PT * abs(y1 - y0) / max(height_pt * 0.85, 1.0)
     placed = _spread_labels(np.array([e[2] for e in ends]), gap)
     for (pid, x_end, y_end, c), y_label in zip(ends, placed, strict=True):
