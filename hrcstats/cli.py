@@ -356,17 +356,11 @@ def power(
             chosen = [g.strip() for g in groups.split(",") if g.strip()]
         check_power_folder(out, studies)  # before any work
         pool = pool_from_studies(studies, groups=chosen)
-        typer.echo(f"pool: {pool.sizes[0]} {pool.groups[0]} and {pool.sizes[1]} "
-                   f"{pool.groups[1]} participants, test blocks 1 to {pool.last_block}")
+        typer.echo(f"pool: {pool.summary()}")
         result = power_analysis(pool, n_per_group=ns, draws=draws, alphas=alphas, seed=seed)
         written = write_power(result, out, inputs=studies)
-    for note in result.notes:
-        typer.echo(f"note: {note}")
-    first = result.power[result.power["alpha"] == alphas[0]]
-    for _, part in first.groupby("test", sort=False):
-        typer.echo(f"power of {part['label'].iloc[0]} at alpha {alphas[0]:g}: " + ", ".join(
-            f"n={r.n_per_group} {r.power:.2f} [{r.ci_low:.2f}, {r.ci_high:.2f}]"
-            for r in part.itertuples()))
+    for line in result.summary_lines():
+        typer.echo(line)
     typer.echo(f"wrote {', '.join(p.name for p in written)} to {out}")
 
 

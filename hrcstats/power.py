@@ -369,6 +369,11 @@ class Pool:
         """Participants per group."""
         return len(self.participants[0]), len(self.participants[1])
 
+    def summary(self) -> str:
+        """``"40 NoTL and 40 LfD participants, test blocks 1 to 6"``: for messages."""
+        return (f"{self.sizes[0]} {self.groups[0]} and {self.sizes[1]} {self.groups[1]} "
+                f"participants, test blocks 1 to {self.last_block}")
+
     def to_frame(self) -> pd.DataFrame:
         """One row per participant: ``participant, group, last_score`` and the block means of
         the normalised distance as ``distance_block_<b>``."""
@@ -513,6 +518,17 @@ class PowerResult:
     def to_frame(self) -> pd.DataFrame:
         """The power table."""
         return self.power
+
+    def summary_lines(self) -> list[str]:
+        """What a command prints: every note, then per test the power at the first alpha for
+        each n with its interval."""
+        lines = [f"note: {note}" for note in self.notes]
+        first = self.power[self.power["alpha"] == self.alphas[0]]
+        for _, part in first.groupby("test", sort=False):
+            lines.append(f"power of {part['label'].iloc[0]} at alpha {self.alphas[0]:g}: "
+                         + ", ".join(f"n={r.n_per_group} {r.power:.2f} [{r.ci_low:.2f}, "
+                                     f"{r.ci_high:.2f}]" for r in part.itertuples()))
+        return lines
 
 
 def _tests(groups: tuple[str, str], score: tuple[np.ndarray, np.ndarray],

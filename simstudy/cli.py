@@ -441,20 +441,14 @@ def _power(out: Path, n: str, preset: str | None, per_group: int | None, seeds: 
     else:
         paths = inputs
     pool = pool_from_studies(paths, groups=chosen)
-    typer.echo(f"pool: {pool.sizes[0]} {pool.groups[0]} and {pool.sizes[1]} {pool.groups[1]} "
-               f"participants, test blocks 1 to {pool.last_block}")
+    typer.echo(f"pool: {pool.summary()}")
     t0 = time.perf_counter()
     result = power_analysis(pool, n_per_group=ns, draws=draws, alphas=alphas, seed=seed)
     written = write_simulated_power(result, out, inputs=inputs)
     typer.echo(f"{draws} designs per n for n = {', '.join(map(str, ns))} in "
                f"{time.perf_counter() - t0:.1f} s")
-    for note in result.notes:
-        typer.echo(f"note: {note}")
-    first = result.power[result.power["alpha"] == alphas[0]]
-    for _, part in first.groupby("test", sort=False):
-        typer.echo(f"power of {part['label'].iloc[0]} at alpha {alphas[0]:g}: " + ", ".join(
-            f"n={r.n_per_group} {r.power:.2f} [{r.ci_low:.2f}, {r.ci_high:.2f}]"
-            for r in part.itertuples()))
+    for line in result.summary_lines():
+        typer.echo(line)
     typer.echo(f"wrote {', '.join(p.name for p in written)} to {out}")
 
 
